@@ -1,0 +1,15 @@
+# The two commands of a fresh machine: `make run` (the built-in scenario) and
+# `make test` (the whole suite). Both install what they need first (`make setup`).
+.PHONY: setup run test bench clean
+
+setup:
+	@bash tools/setup.sh
+
+run: setup
+	@.venv/bin/kdf run
+
+test: setup
+	@.venv/bin/python -m pytest
+
+clean:
+	rm -rf build .venv .pytest_cache

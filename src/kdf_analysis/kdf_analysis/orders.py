@@ -1,0 +1,128 @@
+"""Angle-domain order tracking: amplitude and phase of chosen orders of a signal over
+windows that are uniform in shaft angle.
+
+The signal is taken as piecewise linear between its samples, and each window's Fourier
+coefficients are integrated exactly over shaft angle from the window's exact start to
+its exact end (edges interpolated), so orders that are multiples of 2 pi / window are
+orthogonal and strong neighbours do not leak in. The component of order k is
+``amplitude * cos(k * angle + phase)`` with ``angle`` the unwrapped shaft angle (rad)."""
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from kdf_sim.validation import InputError, in_range, positive
+
+
+@dataclass
+class OrderEstimate:
+    """Orders of one window. ``time`` (s) and ``speed`` (rad/s) are those the estimate is
+    valid for: the window centre and the mean speed over the window."""
+    time: float
+    speed: float
+    window_angle: float
+    window_duration: float
+    orders: np.ndarray
+    amplitudes: np.ndarray
+    phases: np.ndarray
+    amplitude_uncertainties: np.ndarray
+    phase_uncertainties: np.ndarray
+    overall_level: float
+
+
+class OrderTracker:
+    """Streaming order tracker: feed samples in chunks of any size, get one estimate per
+    completed window. Windows are ``window_angle`` long (rad, 4 pi = one four-stroke
+    cycle, enough to resolve half orders) and start every ``hop_angle`` rad on a grid
+    counted from angle 0 (the cycle start)."""
+
+    def __init__(self, orders, window_angle=4.0 * math.pi, hop_angle=None):
+        self.orders = np.array([in_range(f'orders[{i}]', k, 0.0, 1000.0, low_open=True)
+                                for i, k in enumerate(orders)], dtype=float)
+        if self.orders.size == 0:
+            raise InputError('orders', 'need at least one order')
+        self.window_angle = positive('window_angle', window_angle, 'rad')
+        self.hop_angle = self.window_angle if hop_angle is None else in_range(
+            'hop_angle', hop_angle, 0.0, self.window_angle, 'rad', low_open=True)
+        self.reset()
+
+    def reset(self):
+        """Forgets all samples (after a time jump or a gap)."""
+        self._t, self._a, self._x = [], [], []
+        self._start = None
+
+    def feed(self, time, angle, value):
+        """Adds samples (scalars or arrays of equal length); returns the estimates of the
+        windows they complete. Samples whose value or angle is not finite are skipped;
+        a sample going back in time or in angle restarts the tracking."""
+        t = np.atleast_1d(np.asarray(time, dtype=float))
+        a = np.atleast_1d(np.asarray(angle, dtype=float))
+        x = np.atleast_1d(np.asarray(value, dtype=float))
+        keep = np.isfinite(t) & np.isfinite(a) & np.isfinite(x)
+        estimates = []
+        for ti, ai, xi in zip(t[keep].tolist(), a[keep].tolist(), x[keep].tolist()):
+            if self._t and (ti <= self._t[-1] or ai < self._a[-1]):
+                self.reset()
+            if self._start is None:
+                self._start = math.ceil(ai / self.hop_angle) * self.hop_angle
+            self._t.append(ti)
+            self._a.append(ai)
+            self._x.append(xi)
+            if ai >= self._start + self.window_angle:
+                estimates.extend(self._complete_windows())
+        return estimates
+
+    def _complete_windows(self):
+        estimates = []
+        t, a, x = (np.array(v) for v in (self._t, self._a, self._x))
+        while a[-1] >= self._start + self.window_angle:
+            estimates.append(window_orders(t, a, x, self._start, self._start + self.window_angle, self.orders))
+            self._start += self.hop_angle
+        # Keep the samples from the last one at or before the next window's start.
+        first = max(0, int(np.searchsorted(a, self._start, side='right')) - 1)
+        self._t, self._a, self._x = self._t[first:], self._a[first:], self._x[first:]
+        return estimates
+
+
+def window_orders(t, a, x, start, end, orders):
+    """Order estimate of the samples (``t``, ``a``, ``x``) over the angle window
+    [``start``, ``end``]; the samples must cover the window."""
+    i0 = int(np.searchsorted(a, start, side='right')) - 1
+    i1 = int(np.searchsorted(a, end, side='left'))
+    angles = a[i0:i1 + 1].copy()
+    values = x[i0:i1 + 1].copy()
+    times = t[i0:i1 + 1].copy()
+    # Exact window edges: interpolate the signal (and time) at start and end.
+    values[0], values[-1] = np.interp([start, end], angles, values)
+    times[0], times[-1] = np.interp([start, end], angles, times)
+    angles[0], angles[-1] = start, end
+    width = end - start
+    h = np.diff(angles)
+    used = h > 0
+    a0, h = angles[:-1][used], h[used]
+    x0 = values[:-1][used]
+    slope = np.diff(values)[used] / h
+    k = orders[:, None]
+    e0 = np.exp(-1j * k * a0)
+    e1 = np.exp(-1j * k * (a0 + h))
+    # Integral of (x0 + slope (theta - a0)) exp(-i k theta) over each segment, exact.
+    segment = x0 * (e1 - e0) * 1j / k + slope * (h * e1 * 1j / k + (e1 - e0) / k ** 2)
+    coefficients = 2.0 / width * segment.sum(axis=1)
+    mean = np.sum((x0 + 0.5 * slope * h) * h) / width
+    amplitudes = np.abs(coefficients)
+    phases = np.angle(coefficients)
+    inside = (a >= start) & (a <= end)
+    fitted = mean + np.real(coefficients[:, None] * np.exp(1j * orders[:, None] * a[inside])).sum(axis=0)
+    residual = x[inside] - fitted
+    n = max(int(inside.sum()), 1)
+    sigma2 = float(np.mean(residual ** 2)) if inside.any() else math.nan
+    amplitude_sd = math.sqrt(2.0 * sigma2 / n)
+    centre = 0.5 * (start + end)
+    duration = times[-1] - times[0]
+    fluctuation = np.sum(((x0 - mean) ** 2 + (x0 - mean) * slope * h + (slope * h) ** 2 / 3.0) * h) / width
+    return OrderEstimate(
+        time=float(np.interp(centre, angles, times)), speed=width / duration if duration > 0 else math.nan,
+        window_angle=width, window_duration=duration, orders=orders.copy(), amplitudes=amplitudes,
+        phases=phases, amplitude_uncertainties=np.full(orders.shape, amplitude_sd),
+        phase_uncertainties=amplitude_sd / np.maximum(amplitudes, 1e-300),
+        overall_level=math.sqrt(max(fluctuation, 0.0)))

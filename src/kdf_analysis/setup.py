@@ -1,0 +1,23 @@
+from setuptools import setup
+
+package_name = 'kdf_analysis'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=[package_name],
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='kdf developers',
+    maintainer_email='kdf@example.com',
+    description='kdf order tracking (live node and offline on bags), bags, plots and the kdf command line.',
+    license='Apache-2.0',
+    entry_points={'console_scripts': [
+        'analysis_node = kdf_analysis.analysis_node:main',
+        'kdf = kdf_analysis.cli:main',
+    ]},
+)

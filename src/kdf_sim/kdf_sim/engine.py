@@ -1,0 +1,72 @@
+"""Engine excitation: crank-angle resolved torque of the engine on the crankshaft.
+
+Every engine model answers ``torque(angle, speed, load)`` (N m) with ``angle`` the crank
+angle from the start of the four-stroke cycle (rad), ``speed`` in rad/s and ``load`` the
+fraction of full load, and ``mean_torque(speed, load)``."""
+import math
+from fractions import Fraction
+from functools import reduce
+
+from .validation import InputError, finite, in_range
+
+CYCLE = 4.0 * math.pi  # rad, one four-stroke cycle
+
+
+class HarmonicTorque:
+    """A mean torque plus harmonics ``amplitude * cos(order * angle + phase)``, given at
+    full load and scaled in proportion to the load."""
+
+    def __init__(self, mean, harmonics):
+        self.mean = finite('torque.mean', mean)
+        self.harmonics = []
+        for i, h in enumerate(harmonics):
+            order = in_range(f'torque.harmonics[{i}].order', h[0], 0.0, 1000.0, low_open=True)
+            amplitude = finite(f'torque.harmonics[{i}].amplitude', h[1])
+            phase = finite(f'torque.harmonics[{i}].phase', h[2])
+            self.harmonics.append((order, amplitude, phase))
+
+    @classmethod
+    def from_config(cls, config, field='torque'):
+        """From ``{mean: N m, harmonics: [{order, amplitude, phase}, ...]}``."""
+        if not isinstance(config, dict):
+            raise InputError(field, 'must be a mapping with mean and harmonics')
+        unknown = set(config) - {'mean', 'harmonics'}
+        if unknown:
+            raise InputError(f'{field}.{sorted(unknown)[0]}', 'unknown key (allowed: mean, harmonics)')
+        harmonics = config.get('harmonics', [])
+        if not isinstance(harmonics, list):
+            raise InputError(f'{field}.harmonics', 'must be a list of {order, amplitude, phase}')
+        rows = []
+        for i, h in enumerate(harmonics):
+            if not isinstance(h, dict) or set(h) - {'order', 'amplitude', 'phase'} or 'order' not in h \
+                    or 'amplitude' not in h:
+                raise InputError(f'{field}.harmonics[{i}]', 'must be {order, amplitude, phase (optional)}')
+            rows.append((h['order'], h['amplitude'], h.get('phase', 0.0)))
+        try:
+            return cls(config.get('mean', 0.0), rows)
+        except InputError as error:
+            raise InputError(error.field.replace('torque', field, 1), str(error).split(': ', 1)[1]) from None
+
+    def torque(self, angle, speed=0.0, load=1.0):
+        total = self.mean
+        for order, amplitude, phase in self.harmonics:
+            total += amplitude * math.cos(order * angle + phase)
+        return load * total
+
+    def mean_torque(self, speed=0.0, load=1.0):
+        return load * self.mean
+
+    @property
+    def period(self):
+        """The torque's own period in crank angle (rad): 2 pi over the greatest common
+        divisor of its orders (orders taken as fractions with denominators up to 1000)."""
+        if not self.harmonics:
+            return CYCLE
+        fractions = [Fraction(order).limit_denominator(1000) for order, _, _ in self.harmonics]
+        fundamental = reduce(_fraction_gcd, fractions)
+        return 2.0 * math.pi / float(fundamental)
+
+
+def _fraction_gcd(a, b):
+    return Fraction(math.gcd(a.numerator * b.denominator, b.numerator * a.denominator),
+                    a.denominator * b.denominator)

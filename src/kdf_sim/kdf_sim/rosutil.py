@@ -1,0 +1,124 @@
+"""Plumbing shared by the kdf nodes: sim-time stamps, diagnostics, parameter
+declaration with ranges, and a main loop that shuts down cleanly on Ctrl-C / SIGTERM."""
+import math
+import signal
+import sys
+import time
+
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.exceptions import ParameterException
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+
+from .validation import InputError
+
+OK = DiagnosticStatus.OK
+WARN = DiagnosticStatus.WARN
+ERROR = DiagnosticStatus.ERROR
+STALE = DiagnosticStatus.STALE
+
+
+def time_msg(nanoseconds):
+    """builtin_interfaces/Time of an integer count of nanoseconds."""
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+def stamp_ns(stamp):
+    """Integer nanoseconds of a builtin_interfaces/Time."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def use_sim_time(node):
+    """Puts a node on sim time: the graph's time comes from the sim (or a replayed bag)
+    on /clock, never from the wall clock."""
+    node.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+
+
+def diagnostic(node, level, message, values=None, stamp=None):
+    """A DiagnosticArray with one status named after the node."""
+    status = DiagnosticStatus(level=level, name=node.get_fully_qualified_name(), message=message,
+                              hardware_id='kdf')
+    status.values = [KeyValue(key=str(k), value=str(v)) for k, v in (values or {}).items()]
+    array = DiagnosticArray(status=[status])
+    if stamp is not None:
+        array.header.stamp = stamp
+    return array
+
+
+def descriptor(description, low=None, high=None, read_only=False, integer=False, kind=None):
+    """ParameterDescriptor with an optional closed range [low, high]."""
+    d = ParameterDescriptor(description=description, read_only=read_only)
+    if kind is not None:
+        d.type = kind
+    if low is not None or high is not None:
+        low = -math.inf if low is None else low
+        high = math.inf if high is None else high
+        if integer:
+            d.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+    return d
+
+
+DOUBLE_ARRAY = ParameterType.PARAMETER_DOUBLE_ARRAY
+DRAIN_TIME = 0.3  # s of wall time for messages in flight after the end
+
+
+def spin(nodes_factory, args=None, done=None, tick=None, finish=None):
+    """Initialises rclpy with ``args`` (ROS arguments included), builds the nodes, spins
+    them in one executor until ``done(nodes)`` is true or the process is interrupted
+    (Ctrl-C, SIGTERM), lets messages in flight arrive, and shuts down cleanly.
+
+    ``tick(nodes)`` runs after every executor turn (progress), ``finish(nodes,
+    interrupted)`` once before the nodes are destroyed; its result is returned with the
+    exit code: (0 or 2, result). 2 means a node refused its parameters; the reason
+    goes to stderr in one line."""
+    # Ctrl-C and SIGTERM only raise a flag that the loop reads between callbacks: rclpy's
+    # own handlers would shut the context down under a callback that is publishing.
+    stop = []
+    previous = {sig: signal.signal(sig, lambda *_: stop.append(True)) for sig in (signal.SIGINT, signal.SIGTERM)}
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    # The events executor turns a lockstep graph over about five times faster than the
+    # SingleThreadedExecutor on this machine (measured: kdf run, 1 kHz of sim time).
+    executor = EventsExecutor()
+    nodes = []
+    code, result, interrupted = 0, None, False
+    try:
+        nodes = nodes_factory()
+        for node in nodes:
+            executor.add_node(node)
+        while rclpy.ok() and not stop and not (done is not None and done(nodes)):
+            executor.spin_once(timeout_sec=0.1)
+            if tick is not None:
+                tick(nodes)
+        drain_until = time.monotonic() + DRAIN_TIME
+        while rclpy.ok() and not stop and time.monotonic() < drain_until:
+            executor.spin_once(timeout_sec=0.05)
+        interrupted = bool(stop)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        interrupted = True
+    except (InputError, ParameterException) as error:
+        print(f'error: {error}', file=sys.stderr)
+        code = 2
+    finally:
+        if finish is not None and nodes and code == 0:
+            result = finish(nodes, interrupted)
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return code, result
+
+
+def node_main(node_class, args=None):
+    """Entry point of one node: ``ros2 run <pkg> <node> --ros-args ...``."""
+    code, _ = spin(lambda: [node_class()], sys.argv if args is None else args,
+                   done=lambda nodes: getattr(nodes[0], 'finished', False))
+    sys.exit(code)

@@ -1,0 +1,234 @@
+"""Simulation node: the time authority of the kdf graph.
+
+Steps a drivetrain model in lockstep with fixed sub-steps, and after each publish
+period publishes ``/clock`` and the samples of that instant, all stamped with the same
+sim time. Runs as fast as possible (``real_time_factor`` 0) or paced on the wall clock."""
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+from kdf_msgs.msg import ActuatorCommand, ActuatorState, DrivetrainTorques, EngineState
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+
+from .actuator import Actuator
+from .drivetrain import RigidDrivetrain
+from .engine import HarmonicTorque
+from .profile import Profile
+from .rosutil import DOUBLE_ARRAY, OK, WARN, descriptor, diagnostic, node_main, time_msg
+from .validation import InputError
+
+# Built-in engine excitation until the engine models land: a 3-cylinder four-stroke at
+# full load, mean torque and its 1.5th and 3rd orders (N m).
+DEFAULT_TORQUE = {'mean': 180.0, 'orders': [1.5, 3.0], 'amplitudes': [420.0, 90.0], 'phases': [0.0, 0.0]}
+MAX_STEPS_PER_CALLBACK = 200  # publish periods per timer callback when paced and behind
+
+
+class SimNode(Node):
+    def __init__(self, defaults=None, **kwargs):
+        """``defaults`` replaces the built-in default of any parameter (by name); values
+        given on the command line or in a parameter file still win."""
+        super().__init__('kdf_sim', **kwargs)
+        self.finished = False
+        p = self._declare_parameters(defaults or {})
+        self.model = RigidDrivetrain(
+            HarmonicTorque(p['torque.mean'], list(zip(p['torque.orders'], p['torque.amplitudes'],
+                                                       p['torque.phases']))),
+            Profile(p['profile.time'], p['profile.speed_rpm'], p['profile.load']),
+            p['inertia_crankshaft'], p['inertia_flywheel'], p['dyno_bandwidth'])
+        self.eccentricity = Actuator('actuator.eccentricity', 0.0, p['actuator.eccentricity_max'],
+                                     p['actuator.eccentricity_rate_limit'], p['actuator.time_constant'])
+        self.phase = Actuator('actuator.phase', -math.pi, math.pi, p['actuator.phase_rate_limit'],
+                              p['actuator.time_constant'])
+        self.period_ns = round(1e9 / p['publish_rate'])
+        self.substeps = max(1, math.ceil(self.period_ns * 1e-9 / p['step_size'] - 1e-9))
+        self.step = self.period_ns * 1e-9 / self.substeps
+        self.duration = p['duration']
+        self.real_time_factor = p['real_time_factor']
+        self.diagnostics_period_ns = round(p['diagnostics_period'] * 1e9)
+        self.steps = 0
+        self.rejected_commands = 0
+        self.last_rejection = ''
+        self.command_rejected = False
+        self.saturated = False
+
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        clock_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                               durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.clock_pub = self.create_publisher(ClockMsg, '/clock', clock_qos)
+        self.joint_pub = self.create_publisher(JointState, 'joint_states', 100)
+        self.engine_pub = self.create_publisher(EngineState, 'engine_state', 100)
+        self.torque_pub = self.create_publisher(DrivetrainTorques, 'drivetrain_torques', 100)
+        self.actuator_pub = self.create_publisher(ActuatorState, 'actuator_state', 100)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(ActuatorCommand, 'actuator_command', self._on_command, 100)
+
+        self.wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._restart_pacing()
+        self.timer = self.create_timer(self._timer_period(), self._on_timer, clock=self.wall)
+        self._publish(0)
+        self._report(OK, 'running')
+
+    def _declare_parameters(self, defaults):
+        specs = {
+            'publish_rate': (1000.0, 'Rate of published samples (Hz of sim time)', 1.0, 100000.0, True),
+            'step_size': (2.5e-4, 'Largest integrator step (s); each publish period is split into equal steps',
+                          1e-7, 1e-2, True),
+            'real_time_factor': (0.0, 'Sim seconds per wall second; 0 = as fast as possible', 0.0, 1000.0, False),
+            'duration': (0.0, 'Sim time after which the node stops (s); 0 = run until stopped', 0.0, 1e6, True),
+            'diagnostics_period': (1.0, 'Period of the status on /diagnostics (s of sim time)', 0.001, 3600.0, True),
+            'inertia_crankshaft': (0.05, 'Crankshaft inertia (kg m^2)', 1e-6, 100.0, True),
+            'inertia_flywheel': (0.10, 'Flywheel inertia (kg m^2)', 1e-6, 100.0, True),
+            'dyno_bandwidth': (1.0, 'Bandwidth of the dynamometer speed control (Hz)', 1e-3, 100.0, True),
+            'torque.mean': (DEFAULT_TORQUE['mean'], 'Mean engine torque at full load (N m)', -1e5, 1e5, True),
+            'actuator.eccentricity_max': (0.008, 'End of travel of the eccentricity e (m)', 0.0, 1.0, True),
+            'actuator.eccentricity_rate_limit': (0.02, 'Largest rate of e (m/s)', 1e-9, 100.0, True),
+            'actuator.phase_rate_limit': (3.0, 'Largest rate of the phase beta (rad/s)', 1e-9, 1000.0, True),
+            'actuator.time_constant': (0.02, 'Time constant of both actuators (s)', 1e-6, 100.0, True),
+        }
+        values = {}
+        for name, (default, text, low, high, read_only) in specs.items():
+            values[name] = self.declare_parameter(
+                name, float(defaults.get(name, default)), descriptor(text, low, high, read_only=read_only)).value
+        arrays = {
+            'profile.time': ([0.0], 'Breakpoint times of the operating profile (s)'),
+            'profile.speed_rpm': ([2000.0], 'Engine speed at each breakpoint (rpm)'),
+            'profile.load': ([1.0], 'Engine load at each breakpoint (fraction of full load, 0..1)'),
+            'torque.orders': (DEFAULT_TORQUE['orders'], 'Orders of the engine torque harmonics (1)'),
+            'torque.amplitudes': (DEFAULT_TORQUE['amplitudes'], 'Amplitudes at full load (N m)'),
+            'torque.phases': (DEFAULT_TORQUE['phases'], 'Phases (rad): amplitude cos(order angle + phase)'),
+        }
+        for name, (default, text) in arrays.items():
+            values[name] = list(self.declare_parameter(
+                name, [float(x) for x in defaults.get(name, default)],
+                descriptor(text, read_only=True, kind=DOUBLE_ARRAY)).value)
+        if not len(values['torque.orders']) == len(values['torque.amplitudes']) == len(values['torque.phases']):
+            raise InputError('torque', 'orders, amplitudes and phases need the same number of entries')
+        return values
+
+    def _on_set_parameters(self, parameters):
+        for parameter in parameters:
+            if parameter.name == 'real_time_factor':
+                self.real_time_factor = parameter.value
+                self._restart_pacing()
+                self.timer.cancel()
+                self.timer = self.create_timer(self._timer_period(), self._on_timer, clock=self.wall)
+        return SetParametersResult(successful=True)
+
+    def _timer_period(self):
+        if self.real_time_factor == 0.0:
+            return 0.0
+        return self.period_ns * 1e-9 / self.real_time_factor
+
+    def _restart_pacing(self):
+        self.pace_wall0 = time.monotonic()
+        self.pace_steps0 = getattr(self, 'steps', 0)
+
+    def _on_timer(self):
+        if self.real_time_factor == 0.0:
+            due = 1
+        else:
+            elapsed_sim = (time.monotonic() - self.pace_wall0) * self.real_time_factor
+            due = min(MAX_STEPS_PER_CALLBACK,
+                      self.pace_steps0 + int(elapsed_sim / (self.period_ns * 1e-9)) - self.steps)
+        for _ in range(due):
+            if self.duration and self.steps * self.period_ns >= self.duration * 1e9:
+                self._finish()
+                return
+            self._advance()
+
+    def _advance(self):
+        for _ in range(self.substeps):
+            self.eccentricity.step(self.step)
+            self.phase.step(self.step)
+            self.model.step(self.step)
+        self.steps += 1
+        t_ns = self.steps * self.period_ns
+        self._publish(t_ns)
+        if t_ns % self.diagnostics_period_ns < self.period_ns:
+            self._report(OK if not self.command_rejected else WARN,
+                         'running' if not self.command_rejected else self.last_rejection)
+
+    def _publish(self, t_ns):
+        stamp = time_msg(t_ns)
+        s = self.model.sample()
+        self.clock_pub.publish(ClockMsg(clock=stamp))
+        joints = JointState()
+        joints.header.stamp = stamp
+        joints.name = list(s.joint_names)
+        joints.position = list(s.joint_positions)
+        joints.velocity = list(s.joint_velocities)
+        joints.effort = list(s.joint_efforts)
+        self.joint_pub.publish(joints)
+        engine = EngineState(crank_angle=s.crank_angle, speed=s.speed, load=s.load,
+                             engine_torque=s.engine_torque, mean_torque=s.mean_torque)
+        engine.header.stamp = stamp
+        self.engine_pub.publish(engine)
+        torques = DrivetrainTorques(engine_torque=s.engine_torque, compensation_torque=s.compensation_torque,
+                                    clutch_torque=s.clutch_torque, load_torque=s.load_torque,
+                                    rod_force=s.rod_force, torque_sensor_torque=s.torque_sensor_torque)
+        torques.header.stamp = stamp
+        self.torque_pub.publish(torques)
+        self.actuator_pub.publish(self._actuator_state(stamp))
+
+    def _actuator_state(self, stamp):
+        e, b = self.eccentricity, self.phase
+        if self.command_rejected:
+            status = ActuatorState.STATUS_REJECTED
+        elif self.saturated:
+            status = ActuatorState.STATUS_AT_LIMIT
+        elif e.rate_limited or b.rate_limited:
+            status = ActuatorState.STATUS_RATE_LIMITED
+        else:
+            status = ActuatorState.STATUS_TRACKING
+        state = ActuatorState(status=status, eccentricity=e.position, phase=b.position,
+                              eccentricity_rate=e.rate, phase_rate=b.rate,
+                              eccentricity_command=e.command, phase_command=b.command)
+        state.header.stamp = stamp
+        return state
+
+    def _on_command(self, msg):
+        e, b = msg.eccentricity, msg.phase
+        problem = None
+        if not (math.isfinite(e) and math.isfinite(b)):
+            problem = f'actuator_command rejected: eccentricity {e!r} m and phase {b!r} rad must be finite'
+        elif not -1e-9 <= e <= self.eccentricity.high + 1e-9:
+            problem = (f'actuator_command rejected: eccentricity {e:g} m outside '
+                       f'[0, {self.eccentricity.high:g}] m')
+        elif not -math.pi - 1e-9 <= b <= math.pi + 1e-9:
+            problem = f'actuator_command rejected: phase {b:g} rad outside [-pi, pi]'
+        if problem:
+            self.rejected_commands += 1
+            self.command_rejected = True
+            self.last_rejection = problem
+            self._report(WARN, problem)
+            return
+        self.command_rejected = False
+        self.saturated = self.eccentricity.set_command(e) | self.phase.set_command(b)
+
+    def _report(self, level, message):
+        self.diagnostics_pub.publish(diagnostic(
+            self, level, message, {
+                'sim_time_s': f'{self.steps * self.period_ns * 1e-9:.6f}',
+                'steps': self.steps, 'rejected_commands': self.rejected_commands,
+                'publish_rate_hz': f'{1e9 / self.period_ns:g}', 'substeps': self.substeps,
+                'real_time_factor': self.real_time_factor},
+            stamp=time_msg(self.steps * self.period_ns)))
+
+    def _finish(self):
+        if not self.finished:
+            self.finished = True
+            self.timer.cancel()
+            self._report(OK, f'finished at {self.steps * self.period_ns * 1e-9:g} s of sim time')
+
+
+def main(args=None):
+    node_main(SimNode, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,50 @@
+"""Checks on user input that fail with one clear line naming the field and the allowed range."""
+import math
+
+
+class InputError(ValueError):
+    """Bad user input: a config field, a parameter, a message field or a file.
+
+    ``str()`` of it is the one line shown to the user; ``field`` names what was wrong."""
+
+    def __init__(self, field, message):
+        super().__init__(f'{field}: {message}')
+        self.field = field
+
+
+def finite(field, value):
+    """``value`` as a float; InputError unless it is a finite number."""
+    if isinstance(value, bool):
+        raise InputError(field, f'must be a number, got {value!r}')
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise InputError(field, f'must be a number, got {value!r}') from None
+    if not math.isfinite(number):
+        raise InputError(field, f'must be finite, got {number!r}')
+    return number
+
+
+def in_range(field, value, low=-math.inf, high=math.inf, unit='', low_open=False, high_open=False):
+    """``value`` as a float; InputError unless it is finite and within the range.
+
+    The bounds are closed unless ``low_open`` / ``high_open``."""
+    number = finite(field, value)
+    below = number <= low if low_open else number < low
+    above = number >= high if high_open else number > high
+    if below or above:
+        suffix = f' {unit}' if unit else ''
+        raise InputError(field, f'must be in {_interval(low, high, low_open, high_open)}{suffix}, '
+                                f'got {number:g}{suffix}')
+    return number
+
+
+def positive(field, value, unit=''):
+    """``value`` as a float; InputError unless it is finite and > 0."""
+    return in_range(field, value, 0.0, math.inf, unit, low_open=True)
+
+
+def _interval(low, high, low_open, high_open):
+    left = '(' if low_open or low == -math.inf else '['
+    right = ')' if high_open or high == math.inf else ']'
+    return f'{left}{low:g}, {high:g}{right}'
