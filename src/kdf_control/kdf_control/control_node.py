@@ -4,6 +4,7 @@ import math
 
 from diagnostic_msgs.msg import DiagnosticArray
 from kdf_msgs.msg import ActuatorCommand, EngineState
+from kdf_sim.validation import InputError
 from kdf_sim.rosutil import OK, WARN, descriptor, diagnostic, node_main, stamp_ns, use_sim_time
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -25,8 +26,7 @@ class ControlNode(Node):
             'command_period', 0.0,
             descriptor('Sim time between commands (s); 0 = answer every engine_state sample', 0.0, 10.0)).value
         if self.mode not in MODES:
-            self.get_logger().error(f'mode: {self.mode!r} is not one of {sorted(MODES)}; using off')
-            self.mode = 'off'
+            raise InputError('mode', f'{self.mode!r} is not one of {sorted(MODES)}')
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.last_command_ns = None
         self.rejected_inputs = 0

@@ -70,8 +70,7 @@ class SimNode(Node):
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._restart_pacing()
         self.timer = self.create_timer(self._timer_period(), self._on_timer, clock=self.wall)
-        self._publish(0)
-        self._report(OK, 'running')
+        self.started = False
 
     def _declare_parameters(self, defaults):
         specs = {
@@ -129,6 +128,13 @@ class SimNode(Node):
         self.pace_steps0 = getattr(self, 'steps', 0)
 
     def _on_timer(self):
+        if not self.started:
+            # The initial state goes out from the executor, once the graph's subscriptions exist.
+            self.started = True
+            self._restart_pacing()
+            self._publish(0)
+            self._report(OK, 'running')
+            return
         if self.real_time_factor == 0.0:
             due = 1
         else:

@@ -1,0 +1,40 @@
+"""Conventions of the kdf command: help, JSON output, exit codes, one-line errors."""
+import json
+
+import pytest
+from harness import run_kdf
+
+
+@pytest.mark.parametrize('args', [['--help'], ['run', '--help'], ['node', '--help']])
+def test_help(args):
+    result = run_kdf(args)
+    assert result.returncode == 0
+    assert 'usage: kdf' in result.stdout
+
+
+@pytest.mark.parametrize('args, field', [
+    (['bogus'], 'invalid choice'),
+    (['node', 'nothing'], 'invalid choice'),
+    (['run', '--frobnicate'], 'unrecognized arguments'),
+    (['node', 'sim', '--ros-args', '-p', 'publish_rate:=0.0'], 'publish_rate'),
+    (['node', 'sim', '--ros-args', '-p', 'profile.speed_rpm:=[-100.0]'], 'profile.speed_rpm[0]'),
+    (['node', 'analysis', '--ros-args', '-p', 'field:=torque'], 'field'),
+    (['node', 'control', '--ros-args', '-p', 'mode:=bogus'], 'mode'),
+])
+def test_bad_input_gives_one_line_and_exit_2(args, field, ros_domain, tmp_path):
+    result = run_kdf(args, ros_domain, tmp_path)
+    assert result.returncode == 2, result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and field in lines[0], result.stderr
+    assert 'Traceback' not in result.stderr
+
+
+def test_run_prints_one_json_summary(ros_domain, tmp_path):
+    result = run_kdf(['run', '--json', '--no-progress', '--ros-args', '-p', 'kdf_sim:duration:=1.5'],
+                     ros_domain, tmp_path)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary['sim_time_s'] == pytest.approx(1.5)
+    assert summary['messages']['joint_states'] == 1501
+    assert summary['messages']['actuator_command'] == 1501
+    assert summary['main_order'] == 1.5 and len(summary['speed_rpm']) == len(summary['crank_main_order_rpm']) > 5

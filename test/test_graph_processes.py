@@ -1,0 +1,75 @@
+"""The graph across separate processes, each node started as `kdf node X`, and each
+node's clean stop on SIGINT and SIGTERM."""
+import signal
+
+import pytest
+from harness import spin_until, start_kdf, stop
+from kdf_analysis.graph import TOPICS
+from kdf_msgs.msg import ActuatorCommand
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+
+
+class Listener(Node):
+    def __init__(self, context):
+        super().__init__('kdf_test_listener', context=context)
+        self.messages = {topic: [] for topic in TOPICS}
+        for topic, kind in TOPICS.items():
+            self.create_subscription(kind, topic, lambda m, topic=topic: self.messages[topic].append(m), 1000)
+
+
+def assert_clean_exit(result, name):
+    code, out, err = result
+    assert code == 0, f'{name} exited with {code}: {err}'
+    assert 'Traceback' not in err and 'Traceback' not in out, err
+
+
+def test_three_processes_exchange_every_topic(ros_context, ros_domain, tmp_path):
+    processes = {
+        'sim': start_kdf(['node', 'sim', '--ros-args', '-p', 'real_time_factor:=2.0'], ros_domain, tmp_path),
+        'control': start_kdf(['node', 'control', '--ros-args', '-p', 'mode:=fixed',
+                              '-p', 'fixed.eccentricity:=0.003'], ros_domain, tmp_path),
+        'analysis': start_kdf(['node', 'analysis'], ros_domain, tmp_path),
+    }
+    executor = EventsExecutor(context=ros_context)
+    listener = Listener(ros_context)
+    executor.add_node(listener)
+    try:
+        def all_topics():
+            return all(listener.messages[t] for t in TOPICS)
+        assert spin_until(executor, all_topics, timeout=60), \
+            {t: len(m) for t, m in listener.messages.items()}
+        command = listener.messages['actuator_command'][-1]
+        assert command.mode == ActuatorCommand.MODE_FIXED and command.eccentricity == pytest.approx(0.003)
+        assert spin_until(executor, lambda: listener.messages['actuator_state'][-1].eccentricity
+                          == pytest.approx(0.003, rel=1e-3), timeout=30)
+        stamps = [m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec for m in listener.messages['joint_states']]
+        assert all(b > a for a, b in zip(stamps, stamps[1:]))
+    finally:
+        executor.shutdown()
+        listener.destroy_node()
+        results = {name: stop(p) for name, p in processes.items()}
+    for name, result in results.items():
+        assert_clean_exit(result, name)
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+@pytest.mark.parametrize('name', ['sim', 'control', 'analysis'])
+def test_a_node_stops_cleanly_on_a_signal(name, sig, ros_context, ros_domain, tmp_path):
+    process = start_kdf(['node', name], ros_domain, tmp_path)
+    executor = EventsExecutor(context=ros_context)
+    observer = Node('kdf_test_observer', context=ros_context)
+    executor.add_node(observer)
+    try:
+        assert spin_until(executor, lambda: f'kdf_{name}' in observer.get_node_names(), timeout=30)
+    finally:
+        executor.shutdown()
+        observer.destroy_node()
+        result = stop(process, sig)
+    assert_clean_exit(result, name)
+
+
+def test_a_finite_sim_exits_by_itself(ros_domain, tmp_path):
+    process = start_kdf(['node', 'sim', '--ros-args', '-p', 'duration:=0.5'], ros_domain, tmp_path)
+    code, out, err = process.wait(timeout=60), *process.communicate()
+    assert code == 0, err

@@ -1,0 +1,63 @@
+"""Angle-domain order tracking on synthetic signals with known orders."""
+import math
+
+import numpy as np
+import pytest
+from kdf_analysis.orders import OrderTracker
+
+
+def signal(angle):
+    return 5.0 + 2.0 * np.cos(1.5 * angle + 0.4) + 0.7 * np.cos(3.0 * angle - 2.0) + 0.3 * np.cos(2.0 * angle)
+
+
+def interpolation_bias(amplitude, order, speed, dt):
+    """Amplitude lost by taking the signal as linear between samples: the transfer
+    function of linear interpolation, 1 - (pi f dt)^2 / 3 to leading order."""
+    return amplitude * (math.pi * order * speed / (2 * math.pi) * dt) ** 2 / 3
+
+
+def test_stationary_orders_are_exact_and_neighbours_do_not_leak():
+    dt, speed = 1e-4, 2000 * 2 * math.pi / 60
+    t = np.arange(0.0, 2.0, dt)
+    angle = speed * t + 0.123  # does not start on a window edge
+    estimates = OrderTracker([1.5, 3.0, 2.5]).feed(t, angle, signal(angle))
+    assert len(estimates) >= 10
+    for e in estimates:
+        expected = np.array([2.0 - interpolation_bias(2.0, 1.5, speed, dt),
+                             0.7 - interpolation_bias(0.7, 3.0, speed, dt), 0.0])
+        assert e.amplitudes == pytest.approx(expected, abs=1e-6)
+        assert e.phases[:2] == pytest.approx([0.4, -2.0], abs=1e-6)
+        assert e.speed == pytest.approx(2000 * 2 * math.pi / 60, rel=1e-9)
+        assert e.window_angle == pytest.approx(4 * math.pi)
+
+
+def test_run_up_and_chunked_feeding_equal_one_batch():
+    t = np.arange(0.0, 5.0, 5e-5)
+    w0, w1 = 600 * 2 * math.pi / 60, 4000 * 2 * math.pi / 60
+    angle = w0 * t + 0.5 * (w1 - w0) / 5.0 * t ** 2
+    x = signal(angle)
+    batch = OrderTracker([1.5, 3.0], hop_angle=math.pi).feed(t, angle, x)
+    tracker = OrderTracker([1.5, 3.0], hop_angle=math.pi)
+    chunked = []
+    rng = np.random.default_rng(1)
+    i = 0
+    while i < t.size:
+        n = int(rng.integers(1, 500))
+        chunked.extend(tracker.feed(t[i:i + n], angle[i:i + n], x[i:i + n]))
+        i += n
+    assert len(chunked) == len(batch) > 50
+    for a, b in zip(batch, chunked):
+        assert a.time == b.time and np.array_equal(a.amplitudes, b.amplitudes)
+    for e in batch:
+        assert e.amplitudes == pytest.approx([2.0, 0.7], abs=2e-3)
+    speeds = [e.speed for e in batch]
+    assert all(np.diff(speeds) > 0)
+
+
+def test_time_going_back_restarts_tracking():
+    t = np.arange(0.0, 1.0, 1e-4)
+    angle = 300.0 * t
+    tracker = OrderTracker([1.5])
+    first = tracker.feed(t, angle, signal(angle))
+    again = tracker.feed(t, angle, signal(angle))  # a bag loop: same times again
+    assert len(again) == len(first) and again[0].time == first[0].time

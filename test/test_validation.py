@@ -1,0 +1,25 @@
+import math
+
+import pytest
+from kdf_sim.validation import InputError, finite, in_range, positive
+
+
+def test_in_range_accepts_and_converts():
+    assert in_range('x', '2.5', 0, 3) == 2.5
+    assert positive('x', 1) == 1.0
+
+
+@pytest.mark.parametrize('value', [math.nan, math.inf, -math.inf, 'abc', None, True, [1.0]])
+def test_non_numbers_are_rejected_naming_the_field(value):
+    with pytest.raises(InputError) as error:
+        finite('transfer.inertia', value)
+    assert str(error.value).startswith('transfer.inertia: ')
+    assert error.value.field == 'transfer.inertia'
+
+
+def test_range_message_names_field_range_and_unit():
+    with pytest.raises(InputError) as error:
+        in_range('speed_rpm', 50000, 0.0, 20000.0, 'rpm', low_open=True)
+    assert str(error.value) == 'speed_rpm: must be in (0, 20000] rpm, got 50000 rpm'
+    with pytest.raises(InputError, match=r'inertia: must be in \(0, inf\)'):
+        positive('inertia', 0.0)
