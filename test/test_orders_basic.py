@@ -61,3 +61,16 @@ def test_time_going_back_restarts_tracking():
     first = tracker.feed(t, angle, signal(angle))
     again = tracker.feed(t, angle, signal(angle))  # a bag loop: same times again
     assert len(again) == len(first) and again[0].time == first[0].time
+
+
+def test_a_gap_longer_than_a_window_restarts_instead_of_bridging():
+    t = np.arange(0.0, 1.0, 1e-4)
+    angle = 300.0 * t
+    tracker = OrderTracker([1.5])
+    before = tracker.feed(t, angle, signal(angle))
+    after = tracker.feed(t + 10.0, angle + 1000.0, signal(angle + 1000.0))
+    window = 4 * math.pi
+    first_start = math.ceil(1000.0 / window) * window  # the grid again, not a bridge across the gap
+    assert len(before) == math.floor(angle[-1] / window)
+    assert len(after) == math.floor((angle[-1] + 1000.0 - first_start) / window)
+    assert all(e.time > 10.0 for e in after)

@@ -5,8 +5,10 @@ configuration; ``--json`` prints one JSON object on stdout; exit 0 on success an
 bad input with one line naming the field and the allowed range, never a traceback."""
 import argparse
 import json
+import os
 import sys
 
+from kdf_sim.config import load_config
 from kdf_sim.validation import InputError
 
 NODES = {
@@ -43,6 +45,8 @@ def build_parser():
                               description='Runs sim, controller and analysis nodes in one process on one executor '
                                           'until the scenario ends, then prints a summary. ROS arguments '
                                           '(--ros-args -p NODE:NAME:=VALUE, --params-file FILE) go last.')
+    run.add_argument('--config', metavar='FILE',
+                     help='YAML file whose run: section gives the scenario (profile, duration)')
     run.add_argument('--json', action='store_true', help='print the summary as one JSON object on stdout')
     run.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
 
@@ -55,6 +59,8 @@ def build_parser():
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
+    # The graph talks to this machine only, unless the user opens it on purpose.
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     own, ros = split_ros_args(argv)
     try:
         args = build_parser().parse_args(own)
@@ -69,7 +75,8 @@ def main(argv=None):
 
 def command_run(args, ros):
     from . import graph
-    code, summary = graph.run(['kdf'] + ros, progress=not args.no_progress)
+    scenario = graph.scenario_from_config(load_config(args.config)) if args.config else None
+    code, summary = graph.run(['kdf'] + ros, scenario, progress=not args.no_progress)
     if code:
         return code
     if args.json:

@@ -54,14 +54,15 @@ class OrderTracker:
     def feed(self, time, angle, value):
         """Adds samples (scalars or arrays of equal length); returns the estimates of the
         windows they complete. Samples whose value or angle is not finite are skipped;
-        a sample going back in time or in angle restarts the tracking."""
+        a sample going back in time or in angle, or one more than a window of angle
+        after the previous one (a gap), restarts the tracking."""
         t = np.atleast_1d(np.asarray(time, dtype=float))
         a = np.atleast_1d(np.asarray(angle, dtype=float))
         x = np.atleast_1d(np.asarray(value, dtype=float))
         keep = np.isfinite(t) & np.isfinite(a) & np.isfinite(x)
         estimates = []
         for ti, ai, xi in zip(t[keep].tolist(), a[keep].tolist(), x[keep].tolist()):
-            if self._t and (ti <= self._t[-1] or ai < self._a[-1]):
+            if self._t and (ti <= self._t[-1] or ai < self._a[-1] or ai - self._a[-1] > self.window_angle):
                 self.reset()
             if self._start is None:
                 self._start = math.ceil(ai / self.hop_angle) * self.hop_angle

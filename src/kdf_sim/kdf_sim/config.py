@@ -23,18 +23,20 @@ def load_config(path):
     return data
 
 
-def section(config, name, allowed, required=()):
+def section(config, name, allowed, required=(), parent=''):
     """The mapping ``config[name]`` (empty if absent), with only ``allowed`` keys and all
-    ``required`` ones."""
+    ``required`` ones. ``parent`` is the dotted path of ``config`` in the file, for the
+    error messages."""
+    path = f'{parent}.{name}' if parent else name
     value = config.get(name, {})
     if not isinstance(value, dict):
-        raise InputError(name, f'must be a mapping, got {type(value).__name__}')
+        raise InputError(path, f'must be a mapping, got {type(value).__name__}')
     for key in value:
         if key not in allowed:
-            raise InputError(f'{name}.{key}', f'unknown key (allowed: {", ".join(sorted(allowed))})')
+            raise InputError(f'{path}.{key}', f'unknown key (allowed: {", ".join(sorted(allowed))})')
     for key in required:
         if key not in value:
-            raise InputError(f'{name}.{key}', 'is required')
+            raise InputError(f'{path}.{key}', 'is required')
     return value
 
 
