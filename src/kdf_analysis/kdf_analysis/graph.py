@@ -107,6 +107,8 @@ def summarise(nodes, wall_time, interrupted):
         'wall_time_s': wall_time,
         'real_time_factor': sim_time / wall_time if wall_time > 0 else math.nan,
         'messages': dict(monitor.counts),
+        'final_eccentricity': sim.eccentricity.position,
+        'final_phase': sim.phase.position,
         'main_order': main_order,
         'tracked_signal': analysis.signal,
         'speed_rpm': speed_rpm,
