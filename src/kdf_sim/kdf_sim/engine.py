@@ -7,6 +7,8 @@ import math
 from fractions import Fraction
 from functools import reduce
 
+import numpy as np
+
 from .validation import InputError, finite, in_range
 
 CYCLE = 4.0 * math.pi  # rad, one four-stroke cycle
@@ -48,9 +50,11 @@ class HarmonicTorque:
             raise InputError(error.field.replace('torque', field, 1), str(error).split(': ', 1)[1]) from None
 
     def torque(self, angle, speed=0.0, load=1.0):
+        """Torque (N m) at the crank angle ``angle`` (rad: a float, or an array)."""
+        cos = math.cos if isinstance(angle, float) else np.cos
         total = self.mean
         for order, amplitude, phase in self.harmonics:
-            total += amplitude * math.cos(order * angle + phase)
+            total = total + amplitude * cos(order * angle + phase)
         return load * total
 
     def mean_torque(self, speed=0.0, load=1.0):
