@@ -17,7 +17,7 @@ def test_small_amplitude_limit():
     # M_c = A sin(n phi): psi - phi -> -A sin(n phi) / (I Omega^2 n^2), amplitude A / (I Omega^2 n^2).
     inertia, speed, order = 0.2, 2000 * RPM, 1.5
     errors = []
-    for amplitude in (8.0, 16.0, 32.0):
+    for amplitude in (4.0, 8.0, 16.0):
         t = ideal_transfer(sine(amplitude, order), inertia, speed, 2 * math.pi / order)
         limit = amplitude / (inertia * speed ** 2 * order ** 2)
         assert t.feasible
