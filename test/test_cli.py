@@ -51,3 +51,52 @@ def test_run_takes_a_ros_parameter_file_for_every_node(ros_domain, tmp_path):
     summary = json.loads(result.stdout)
     assert summary['messages']['joint_states'] == 1001  # 0.5 s at 2 kHz, and the initial sample
     assert summary['final_eccentricity'] == pytest.approx(0.002, rel=1e-3)
+
+
+ISSUE_CONFIG = '''transfer:
+  inertia: 0.1        # kg m^2, flywheel
+  speed_rpm: 1700
+  period: 4.18879     # rad
+  torque: {mean: 0.0, harmonics: [{order: 1.5, amplitude: 200.0, phase: 0.0}]}
+'''
+
+
+def test_transfer_on_the_documented_config(tmp_path):
+    config = tmp_path / 'transfer.yaml'
+    config.write_text(ISSUE_CONFIG)
+    plot = tmp_path / 'transfer.png'
+    result = run_kdf(['transfer', '--config', str(config), '--json', '--plot', str(plot)])
+    assert result.returncode == 0, result.stderr
+    out = json.loads(result.stdout)
+    assert out['feasible'] is True
+    # Small-amplitude closed form: psi - phi = A / (I Omega^2 n^2) sin(...), peak to peak twice that.
+    omega = 1700 * 3.141592653589793 / 30
+    assert out['psi_minus_phi_pp_rad'] == pytest.approx(2 * 200.0 / (0.1 * omega ** 2 * 1.5 ** 2), rel=2e-3)
+    assert out['C1'] == pytest.approx(1.0, abs=2e-3)
+    assert out['relative_acceleration_max_rad_s2'] == pytest.approx(200.0 / 0.1, rel=0.05)
+    assert plot.stat().st_size > 10000
+
+
+@pytest.mark.parametrize('text, field', [
+    (ISSUE_CONFIG.replace('inertia: 0.1', 'inertia: -0.1'), 'transfer.inertia'),
+    (ISSUE_CONFIG.replace('period: 4.18879', 'period: 3.0'), 'transfer.period'),
+    (ISSUE_CONFIG.replace('speed_rpm', 'speed'), 'transfer.speed'),
+    (ISSUE_CONFIG.replace('order: 1.5', 'order: abc'), 'transfer.torque.harmonics[0].order'),
+    ('transfer: [1, 2]\n', 'transfer'),
+    ('transfer:\n  inertia: 0.1\n  speed_rpm: [\n', '--config'),
+])
+def test_transfer_config_errors_name_the_field(tmp_path, text, field):
+    config = tmp_path / 'transfer.yaml'
+    config.write_text(text)
+    result = run_kdf(['transfer', '--config', str(config)])
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and f'error: {field}' in lines[0], result.stderr
+
+
+def test_transfer_reports_an_infeasible_demand(tmp_path):
+    config = tmp_path / 'transfer.yaml'
+    config.write_text(ISSUE_CONFIG.replace('speed_rpm: 1700', 'speed_rpm: 300'))
+    out = json.loads(run_kdf(['transfer', '--config', str(config), '--json']).stdout)
+    assert out['feasible'] is False and out['C1'] is None
+    assert 300 < out['min_feasible_speed_rpm'] < 1700

@@ -50,6 +50,16 @@ def build_parser():
     run.add_argument('--json', action='store_true', help='print the summary as one JSON object on stdout')
     run.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
 
+    transfer = commands.add_parser(
+        'transfer', help='ideal transfer function psi(phi) for a desired compensation torque (paper eq. 3-7)',
+        description='Computes the transfer function psi(phi) that makes a flywheel of the given inertia, at '
+                    'uniform crank speed, demand exactly the compensation torque (its mean removed); C1 from '
+                    'the periodicity psi(period) = period.')
+    transfer.add_argument('--config', metavar='FILE', required=True,
+                          help='YAML file with a transfer: section (inertia, speed_rpm, torque, period, points)')
+    transfer.add_argument('--json', action='store_true', help='print the result as one JSON object')
+    transfer.add_argument('--plot', metavar='FILE.png', help='write a plot of the result')
+
     node = commands.add_parser('node', help='start one node alone (as ros2 run would)',
                                description='Starts one node; ROS arguments (--ros-args -p NAME:=VALUE, '
                                            '--params-file FILE) go last. Stops on Ctrl-C or SIGTERM.')
@@ -104,7 +114,52 @@ def command_node(args, ros):
     return code
 
 
-COMMANDS = {'run': command_run, 'node': command_node}
+def command_transfer(args, ros):
+    from kdf_sim.config import check_sections, section
+    from kdf_sim.engine import HarmonicTorque
+    from kdf_sim.profile import RPM
+    from kdf_sim.transfer import ideal_transfer
+    from kdf_sim.validation import in_range
+
+    config = load_config(args.config)
+    check_sections(config, {'transfer'})
+    spec = section(config, 'transfer', {'inertia', 'speed_rpm', 'period', 'torque', 'points'},
+                   required=('inertia', 'speed_rpm', 'torque'))
+    torque = HarmonicTorque.from_config(spec['torque'], 'transfer.torque')
+    speed_rpm = in_range('transfer.speed_rpm', spec['speed_rpm'], 0.0, 20000.0, 'rpm', low_open=True)
+    try:
+        t = ideal_transfer(torque.torque, spec['inertia'], speed_rpm * RPM, spec.get('period', torque.period),
+                           spec.get('points', 10001))
+    except InputError as error:
+        raise InputError(f'transfer.{error.field}', str(error).split(': ', 1)[1]) from None
+    result = {
+        'feasible': t.feasible,
+        'C1': t.c1 if t.feasible else None,
+        'psi_minus_phi_pp_rad': t.psi_minus_phi_pp if t.feasible else None,
+        'relative_acceleration_max_rad_s2': t.relative_acceleration_max if t.feasible else None,
+        'dpsi_min': float(t.dpsi.min()) if t.feasible else None,
+        'dpsi_max': float(t.dpsi.max()) if t.feasible else None,
+        'period_rad': t.period,
+        'speed_rpm': speed_rpm,
+        'inertia_kg_m2': t.inertia,
+        'mean_removed_nm': t.mean_removed,
+        'min_feasible_speed_rpm': t.min_feasible_speed / RPM,
+        'min_feasible_inertia_kg_m2': t.min_feasible_inertia,
+        'points': int(t.phi.size),
+    }
+    if args.plot:
+        from .plots import transfer_plot
+        transfer_plot(t, args.plot)
+        result['plot'] = args.plot
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f'{key:34} {value if not isinstance(value, float) else f"{value:.7g}"}')
+    return 0
+
+
+COMMANDS = {'run': command_run, 'transfer': command_transfer, 'node': command_node}
 
 
 if __name__ == '__main__':

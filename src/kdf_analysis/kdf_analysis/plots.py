@@ -1,0 +1,39 @@
+"""PNG plots of kdf results (matplotlib, no screen needed)."""
+import math
+
+import matplotlib
+
+matplotlib.use('Agg')
+import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
+
+
+def transfer_plot(transfer, path):
+    """psi - phi, psi', relative acceleration and the demanded against the recomputed
+    torque over one period, for the result of ``kdf_sim.transfer.ideal_transfer``."""
+    t = transfer
+    degrees = t.phi * 180 / math.pi
+    figure, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+    title = (f'ideal transfer function: I = {t.inertia:g} kg m$^2$, {t.speed * 30 / math.pi:.0f} rpm, '
+             f'period {t.period:.4g} rad')
+    figure.suptitle(title if t.feasible else title + ': INFEASIBLE')
+    axes[3].plot(degrees, t.demand, label='demand $M_c$ (mean removed)')
+    if t.feasible:
+        axes[0].plot(degrees, (t.psi - t.phi) * 1e3)
+        axes[1].plot(degrees, t.dpsi)
+        axes[2].plot(degrees, t.ddpsi * t.speed ** 2)
+        axes[3].plot(degrees, t.recomputed_torque(), '--', label='recomputed by eq. 3')
+    else:
+        axes[0].text(0.5, 0.5, f'needs at least {t.min_feasible_speed * 30 / math.pi:.0f} rpm '
+                               f'or {t.min_feasible_inertia:.4g} kg m$^2$', transform=axes[0].transAxes,
+                     ha='center')
+    axes[0].set_ylabel(r'$\psi - \varphi$ (mrad)')
+    axes[1].set_ylabel(r"$\psi'$ (1)")
+    axes[2].set_ylabel(r'$\ddot\psi - \ddot\varphi$ (rad/s$^2$)')
+    axes[3].set_ylabel('torque (N m)')
+    axes[3].set_xlabel(r'crank angle $\varphi$ (deg)')
+    axes[3].legend()
+    for axis in axes:
+        axis.grid(True, alpha=0.3)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
