@@ -23,3 +23,10 @@ def test_range_message_names_field_range_and_unit():
     assert str(error.value) == 'speed_rpm: must be in (0, 20000] rpm, got 50000 rpm'
     with pytest.raises(InputError, match=r'inertia: must be in \(0, inf\)'):
         positive('inertia', 0.0)
+
+
+def test_within_moves_the_field_to_where_it_sits_in_a_file():
+    error = InputError('torque.harmonics[0].order', 'must be a number')
+    assert str(error.within('torque', 'transfer.torque')) == 'transfer.torque.harmonics[0].order: must be a number'
+    assert str(InputError('inertia', 'bad').within('', 'transfer')) == 'transfer.inertia: bad'
+    assert InputError('torques', 'x').within('torque', 'a').field == 'a.torques'

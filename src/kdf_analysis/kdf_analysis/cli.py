@@ -131,7 +131,7 @@ def command_transfer(args, ros):
         t = ideal_transfer(torque.torque, spec['inertia'], speed_rpm * RPM, spec.get('period', torque.period),
                            spec.get('points', 10001))
     except InputError as error:
-        raise InputError(f'transfer.{error.field}', str(error).split(': ', 1)[1]) from None
+        raise error.within('', 'transfer') from None
     result = {
         'feasible': t.feasible,
         'C1': t.c1 if t.feasible else None,

@@ -47,7 +47,7 @@ class HarmonicTorque:
         try:
             return cls(config.get('mean', 0.0), rows)
         except InputError as error:
-            raise InputError(error.field.replace('torque', field, 1), str(error).split(': ', 1)[1]) from None
+            raise error.within('torque', field) from None
 
     def torque(self, angle, speed=0.0, load=1.0):
         """Torque (N m) at the crank angle ``angle`` (rad: a float, or an array)."""

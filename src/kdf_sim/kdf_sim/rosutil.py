@@ -8,7 +8,7 @@ import time
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import ParameterException
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
@@ -19,8 +19,6 @@ from .validation import InputError
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
-ERROR = DiagnosticStatus.ERROR
-STALE = DiagnosticStatus.STALE
 
 
 def time_msg(nanoseconds):
@@ -50,7 +48,7 @@ def diagnostic(node, level, message, values=None, stamp=None):
     return array
 
 
-def descriptor(description, low=None, high=None, read_only=False, integer=False, kind=None):
+def descriptor(description, low=None, high=None, read_only=False, kind=None):
     """ParameterDescriptor with an optional closed range [low, high]."""
     d = ParameterDescriptor(description=description, read_only=read_only)
     if kind is not None:
@@ -58,10 +56,7 @@ def descriptor(description, low=None, high=None, read_only=False, integer=False,
     if low is not None or high is not None:
         low = -math.inf if low is None else low
         high = math.inf if high is None else high
-        if integer:
-            d.integer_range = [IntegerRange(from_value=int(low), to_value=int(high), step=0)]
-        else:
-            d.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+        d.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
     return d
 
 

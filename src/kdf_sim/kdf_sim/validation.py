@@ -10,6 +10,15 @@ class InputError(ValueError):
     def __init__(self, field, message):
         super().__init__(f'{field}: {message}')
         self.field = field
+        self.message = message
+
+    def within(self, old, new):
+        """The same error with the leading part ``old`` of the field path replaced by
+        ``new`` (where the checked value sits in a config file); with ``old`` empty or not
+        leading, ``new`` is put in front."""
+        if old and self.field[:len(old) + 1] in (old, old + '.', old + '['):
+            return InputError(new + self.field[len(old):], self.message)
+        return InputError(f'{new}.{self.field}', self.message)
 
 
 def finite(field, value):
