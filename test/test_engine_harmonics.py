@@ -1,7 +1,8 @@
 import math
 
 import pytest
-from kdf_sim.engine import HarmonicTorque
+import numpy as np
+from kdf_sim.engine import HarmonicTorque, harmonic_analysis
 from kdf_sim.validation import InputError
 
 
@@ -32,3 +33,24 @@ def test_config_form_and_its_errors():
     assert error.value.field == 'torque.harmonics[0].order'
     with pytest.raises(InputError, match='torque.offset: unknown key'):
         HarmonicTorque.from_config({'offset': 1.0})
+
+
+def test_harmonic_analysis_recovers_orders_amplitudes_and_phases():
+    engine = HarmonicTorque(120.0, [(0.5, 10.0, 0.2), (1.5, 300.0, -0.7), (3.0, 80.0, 2.5), (7.5, 5.0, -3.0)])
+    mean, orders, amplitudes, phases = harmonic_analysis(engine.torque, max_order=8.0)
+    assert mean == pytest.approx(120.0)
+    assert list(orders) == [k / 2 for k in range(1, 17)]
+    expected = {0.5: (10.0, 0.2), 1.5: (300.0, -0.7), 3.0: (80.0, 2.5), 7.5: (5.0, -3.0)}
+    for order, amplitude, phase in zip(orders, amplitudes, phases):
+        want_amplitude, want_phase = expected.get(order, (0.0, None))
+        assert amplitude == pytest.approx(want_amplitude, abs=1e-9)
+        if want_phase is not None:
+            assert phase == pytest.approx(want_phase, abs=1e-12)
+    # Any torque, not only harmonic ones: a square wave has the odd multiples at 4/(pi n).
+    square = lambda phi: np.sign(np.sin(1.5 * phi))  # noqa: E731
+    _, orders, amplitudes, _ = harmonic_analysis(square, max_order=6.0, points=2 ** 16)
+    assert amplitudes[orders == 1.5][0] == pytest.approx(4 / math.pi, rel=1e-3)
+    assert amplitudes[orders == 4.5][0] == pytest.approx(4 / (3 * math.pi), rel=1e-3)
+    assert amplitudes[orders == 3.0][0] == pytest.approx(0.0, abs=1e-3)
+    with pytest.raises(InputError, match='points'):
+        harmonic_analysis(engine.torque, max_order=8.0, points=16)

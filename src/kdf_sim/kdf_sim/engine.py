@@ -74,3 +74,18 @@ class HarmonicTorque:
 def _fraction_gcd(a, b):
     return Fraction(math.gcd(a.numerator * b.denominator, b.numerator * a.denominator),
                     a.denominator * b.denominator)
+
+
+def harmonic_analysis(torque, max_order=12.0, points=4096):
+    """Mean and order content of a torque over the four-stroke cycle: ``(mean, orders,
+    amplitudes, phases)`` with the torque = mean + sum amplitude cos(order angle + phase).
+
+    ``torque(angle)`` is vectorised in the crank angle (rad). The cycle of 4 pi holds two
+    revolutions, so the orders are the multiples of 0.5 up to ``max_order``; ``points``
+    uniform samples must exceed 4 ``max_order`` (no aliasing of the orders asked for)."""
+    max_order = in_range('max_order', max_order, 0.5, 1e4)
+    points = int(in_range('points', points, 4 * max_order + 1, 1e8))
+    angle = np.arange(points) * (CYCLE / points)
+    spectrum = np.fft.rfft(np.asarray(torque(angle), dtype=float)) / points
+    bins = np.arange(1, int(2 * max_order) + 1)
+    return (float(spectrum[0].real), bins / 2.0, 2.0 * np.abs(spectrum[bins]), np.angle(spectrum[bins]))
