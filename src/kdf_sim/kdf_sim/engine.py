@@ -9,9 +9,10 @@ from functools import reduce
 
 import numpy as np
 
-from .validation import InputError, finite, in_range
+from .pressure import AMBIENT, CYCLE
+from .profile import RPM
+from .validation import InputError, finite, in_range, positive
 
-CYCLE = 4.0 * math.pi  # rad, one four-stroke cycle
 
 
 class HarmonicTorque:
@@ -89,3 +90,86 @@ def harmonic_analysis(torque, max_order=12.0, points=4096):
     spectrum = np.fft.rfft(np.asarray(torque(angle), dtype=float)) / points
     bins = np.arange(1, int(2 * max_order) + 1)
     return (float(spectrum[0].real), bins / 2.0, 2.0 * np.abs(spectrum[bins]), np.angle(spectrum[bins]))
+
+
+class SliderCrankEngine:
+    """In-line four-stroke engine: per cylinder the gas torque ``(p - p_crankcase) A x'``
+    and the torque of the oscillating masses ``-m x' x'' omega^2`` (at the crank speed
+    ``omega``; ``x`` the piston travel, ``'`` derivatives by the cylinder's crank angle),
+    the cylinders phased by the firing order at equal intervals of ``4 pi / z``.
+
+    ``pressure`` is a model of ``kdf_sim.pressure``; ``full_load`` ((speed in rpm, ...),
+    (torque in N m, ...)) the mean torque at full load over speed, to which a single-zone
+    pressure model is calibrated."""
+
+    def __init__(self, name, cylinder, firing_order, pressure, full_load=None, crankcase=AMBIENT):
+        self.name = name
+        self.cylinder = cylinder
+        z = len(firing_order)
+        if sorted(firing_order) != list(range(1, z + 1)) or firing_order[0] != 1:
+            raise InputError('engine.firing_order', f'must start with 1 and name each of cylinders 1..{z} once, '
+                                                    f'got {list(firing_order)}')
+        self.firing_order = tuple(firing_order)
+        # Angle of each cylinder's firing TDC in the cycle, by cylinder number 1..z.
+        self.offsets = np.array([self.firing_order.index(n) * CYCLE / z for n in range(1, z + 1)])
+        self.pressure_model = pressure
+        self.crankcase = positive('engine.crankcase', crankcase, 'Pa')
+        self.full_load = None
+        if full_load is not None:
+            speeds, torques = (np.asarray(v, dtype=float) for v in full_load)
+            if speeds.size < 1 or speeds.shape != torques.shape or np.any(np.diff(speeds) <= 0):
+                raise InputError('engine.full_load', 'needs increasing speeds (rpm) and as many torques (N m)')
+            self.full_load = (speeds * RPM, torques)
+            if hasattr(pressure, 'calibrate'):
+                pressure.calibrate(self._mean_torque_with_heat, self.full_load_torque)
+
+    @property
+    def cylinders(self):
+        return len(self.firing_order)
+
+    @property
+    def main_order(self):
+        """z / 2: the lowest order in which identical cylinders add up."""
+        return self.cylinders / 2
+
+    def full_load_torque(self, speed):
+        """Mean torque at full load (N m) at ``speed`` (rad/s), held beyond the curve's ends."""
+        speeds, torques = self.full_load
+        return float(np.interp(speed, speeds, torques))
+
+    def cylinder_angles(self, angle):
+        """Each cylinder's angle from its firing TDC (rad): array (cylinders, len(angle))."""
+        return np.mod(np.atleast_1d(angle)[None, :] - self.offsets[:, None], CYCLE)
+
+    def gas_torques(self, angle, speed, load):
+        """Gas torque of each cylinder (N m), array (cylinders, len(angle))."""
+        alpha = self.cylinder_angles(angle)
+        _, dx, _ = self.cylinder.stroke(alpha)
+        p = self.pressure_model.pressure(alpha, speed, load)
+        return (p - self.crankcase) * self.cylinder.area * dx
+
+    def mass_torques(self, angle, speed):
+        """Torque of the oscillating masses of each cylinder at constant speed (N m)."""
+        _, dx, ddx = self.cylinder.stroke(self.cylinder_angles(angle))
+        return -self.cylinder.oscillating_mass * dx * ddx * speed ** 2
+
+    def cylinder_torques(self, angle, speed, load):
+        return self.gas_torques(angle, speed, load) + self.mass_torques(angle, speed)
+
+    def torque(self, angle, speed, load=1.0):
+        """Total engine torque on the crankshaft (N m); a float for a float ``angle``."""
+        total = self.cylinder_torques(angle, speed, load).sum(axis=0)
+        return float(total[0]) if np.ndim(angle) == 0 else total
+
+    def mean_torque(self, speed, load=1.0):
+        """Mean torque over the cycle (N m): the indicated work of the cylinders per 4 pi."""
+        grid = np.linspace(0.0, CYCLE, 2880, endpoint=False)
+        return float(np.mean(self.gas_torques(grid, speed, load)) * self.cylinders)
+
+    def _mean_torque_with_heat(self, speed, load, heat):
+        """Mean torque for a given heat release per cycle and cylinder (J), for calibration."""
+        model = self.pressure_model
+        alpha = model.alpha
+        _, dx, _ = self.cylinder.stroke(alpha)
+        p = model.pressure_with_heat(alpha, speed, load, heat)
+        return float(np.mean((p - self.crankcase) * self.cylinder.area * dx) * self.cylinders)
