@@ -131,3 +131,69 @@ def _assembly_message(g, e, rho):
             f'[{abs(g.crank_radius - g.rod_length):g}, {g.crank_radius + g.rod_length:g}] m, but the crank '
             f'pin C (carrier r_cg + r_pg = {g.carrier:g} m, eccentricity {e:g} m) moves over '
             f'[{rho.min():g}, {rho.max():g}] m')
+
+
+@dataclass(frozen=True)
+class Masses:
+    """Inertia properties of the moving parts (kg, kg m^2, m): the flywheel's inertia about
+    A; the planet (mass, inertia about its centre B); the block with the crank pin at C;
+    the rod (mass, inertia about its centre of mass, which lies ``rod_centre`` of the way
+    from C to D); the counterweight on the carrier (inertia about A). Planet and
+    counterweight turn at constant speed ratios, so they add constant inertia; the pin
+    block, the rod and above all the flywheel make the inertia depend on ``phi``."""
+    flywheel: float
+    planet_mass: float = 0.0
+    planet_inertia: float = 0.0
+    pin_mass: float = 0.0
+    rod_mass: float = 0.0
+    rod_inertia: float = 0.0
+    rod_centre: float = 0.5
+    counterweight_inertia: float = 0.0
+
+    def __post_init__(self):
+        positive('masses.flywheel', self.flywheel, 'kg m^2')
+        for name in ('planet_mass', 'planet_inertia', 'pin_mass', 'rod_mass', 'rod_inertia',
+                     'counterweight_inertia'):
+            in_range(f'masses.{name}', getattr(self, name), 0.0, 1e4)
+        in_range('masses.rod_centre', self.rod_centre, 0.0, 1.0)
+
+
+@dataclass
+class Dynamics:
+    """Reduced inertia of the mechanism at the crankshaft ``J(phi)`` (kg m^2) and
+    ``J'(phi)`` (kg m^2/rad), with the kinematics it was computed from."""
+    kinematics: Kinematics
+    inertia: np.ndarray
+    dinertia: np.ndarray
+
+    def drive_torque(self, speed, acceleration=0.0):
+        """Torque the crankshaft must apply to drive the mechanism (N m): the Lagrange
+        equation of the one-degree-of-freedom mechanism, ``J phiddot + J' phidot^2 / 2``.
+        At uniform speed this is the paper's compensation torque (eq. 2 with all bodies)."""
+        return self.inertia * acceleration + 0.5 * self.dinertia * speed ** 2
+
+
+def dynamics(geometry, masses, eccentricity, phase, phi):
+    """Reduced inertia ``J = J_const + I psi'^2 + m_pin |C'|^2 + m_rod |G'|^2 + I_rod theta'^2``
+    and its derivative, at the crank angles ``phi``."""
+    k = kinematics(geometry, eccentricity, phase, phi)
+    m = masses
+    ratio = geometry.ratio
+    constant = m.planet_mass * geometry.carrier ** 2 + m.planet_inertia * (1 + ratio) ** 2 + m.counterweight_inertia
+    dg = k.dc + m.rod_centre * (k.dd - k.dc)
+    ddg = k.ddc + m.rod_centre * (k.ddd - k.ddc)
+    inertia = (constant + m.flywheel * k.dpsi ** 2 + m.pin_mass * np.abs(k.dc) ** 2
+               + m.rod_mass * np.abs(dg) ** 2 + m.rod_inertia * k.drod_angle ** 2)
+    dinertia = 2 * (m.flywheel * k.dpsi * k.ddpsi + m.pin_mass * np.real(np.conj(k.dc) * k.ddc)
+                    + m.rod_mass * np.real(np.conj(dg) * ddg) + m.rod_inertia * k.drod_angle * k.ddrod_angle)
+    return Dynamics(kinematics=k, inertia=inertia, dinertia=dinertia)
+
+
+def rod_force(kin, flywheel_inertia, speed, acceleration=0.0):
+    """Axial force in the rod (N, tension positive) that accelerates the flywheel, the rod
+    taken as a two-force member: the power the rod delivers at D, ``-F (u . D') phidot``
+    with ``u`` the unit vector from C to D, equals ``I psidot psiddot``."""
+    u = (kin.d - kin.c) / np.abs(kin.d - kin.c)
+    psi_ddot = kin.ddpsi * speed ** 2 + kin.dpsi * acceleration
+    along = np.real(np.conj(u) * kin.dd)
+    return -flywheel_inertia * psi_ddot * kin.dpsi / along
