@@ -100,3 +100,38 @@ def test_transfer_reports_an_infeasible_demand(tmp_path):
     out = json.loads(run_kdf(['transfer', '--config', str(config), '--json']).stdout)
     assert out['feasible'] is False and out['C1'] is None
     assert 300 < out['min_feasible_speed_rpm'] < 1700
+
+
+def test_transfer_for_an_engine_at_an_operating_point(tmp_path):
+    config = tmp_path / 'transfer.yaml'
+    config.write_text('transfer: {inertia: 0.08, speed_rpm: 2000, engine: i3_1l0_turbo, load: 1.0}\n')
+    out = json.loads(run_kdf(['transfer', '--config', str(config), '--json']).stdout)
+    assert out['feasible'] and out['torque_source'] == 'i3_1l0_turbo'
+    assert out['period_rad'] == pytest.approx(4 * 3.141592653589793 / 3)
+
+
+def test_synth_fits_and_reports_active_bounds(tmp_path):
+    config = tmp_path / 'synth.yaml'
+    config.write_text('synth:\n  engine: i3_1l0_turbo\n  speed_rpm: 800\n  load: 1.0\n')
+    result = run_kdf(['synth', '--config', str(config), '--json'])
+    assert result.returncode == 0, result.stderr
+    out = json.loads(result.stdout)
+    assert out['active_bounds'] == {'eccentricity': 'upper'}
+    assert out['values']['eccentricity'] == pytest.approx(out['eccentricity_max'])
+    config.write_text('synth:\n  engine: i3_1l0_turbo\n  speed_rpm: 2500\n  load: 0.5\n  free: {bore: [0, 1]}\n')
+    result = run_kdf(['synth', '--config', str(config)])
+    assert result.returncode == 2 and 'synth.free.bore' in result.stderr
+
+
+def test_table_writes_the_file_and_the_maps(tmp_path):
+    config = tmp_path / 'table.yaml'
+    config.write_text('table:\n  speed_rpm: {start: 800, stop: 3200, count: 6}\n  load: [0.0, 0.5, 1.0]\n')
+    output = tmp_path / 'out.yaml'
+    result = run_kdf(['table', '--config', str(config), '--output', str(output), '--json'])
+    assert result.returncode == 0, result.stderr
+    out = json.loads(result.stdout)
+    assert out['speeds'] == 6 and out['loads'] == 3 and out['saturated_points'] >= 1
+    assert output.is_file() and (tmp_path / 'out.png').stat().st_size > 10000
+    assert 'kdf table' in result.stderr  # progress
+    bad = run_kdf(['table', '--design', 'v12', '--output', str(output)])
+    assert bad.returncode == 2 and 'table.design' in bad.stderr

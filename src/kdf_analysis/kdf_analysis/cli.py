@@ -60,6 +60,27 @@ def build_parser():
     transfer.add_argument('--json', action='store_true', help='print the result as one JSON object')
     transfer.add_argument('--plot', metavar='FILE.png', help='write a plot of the result')
 
+    synth = commands.add_parser(
+        'synth', help='fit mechanism parameters to a demanded compensation torque (paper eq. 8)',
+        description='Least squares of the mechanism drive torque (flywheel, planet, pin block, rod, counterweight) '
+                    'against the demand (an engine at an operating point, or harmonics), over eccentricity, phase '
+                    'and the chosen design parameters within bounds.')
+    synth.add_argument('--config', metavar='FILE', required=True, help='YAML file with a synth: section')
+    synth.add_argument('--json', action='store_true', help='print the result as one JSON object')
+
+    table = commands.add_parser(
+        'table', help='lookup tables e(speed, load) and beta(speed, load) for the controller',
+        description='Synthesises eccentricity and phase over a grid of speed and load for a fixed mechanism, '
+                    'writes the table the controller reads (YAML) and a PNG of the maps.')
+    table.add_argument('--config', metavar='FILE', help='YAML file with a table: section')
+    table.add_argument('--design', metavar='ENGINE', help='built-in design (by engine name); default i3_1l0_turbo')
+    table.add_argument('--output', metavar='FILE.yaml', default='kdf_table.yaml',
+                       help='table file to write (default kdf_table.yaml)')
+    table.add_argument('--plot', metavar='FILE.png', help='maps to write (default: the output name with .png)')
+    table.add_argument('--workers', type=int, help='processes (default 2)')
+    table.add_argument('--json', action='store_true', help='print a summary as one JSON object')
+    table.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
+
     node = commands.add_parser('node', help='start one node alone (as ros2 run would)',
                                description='Starts one node; ROS arguments (--ros-args -p NAME:=VALUE, '
                                            '--params-file FILE) go last. Stops on Ctrl-C or SIGTERM.')
@@ -81,6 +102,10 @@ def main(argv=None):
     except InputError as error:
         print(f'kdf: error: {error}', file=sys.stderr)
         return 2
+    except BrokenPipeError:
+        # The reader of stdout went away (`kdf ... | head`): not an error of kdf.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 def command_run(args, ros):
@@ -115,51 +140,22 @@ def command_node(args, ros):
 
 
 def command_transfer(args, ros):
-    from kdf_sim.config import check_sections, section
-    from kdf_sim.engine import HarmonicTorque
-    from kdf_sim.profile import RPM
-    from kdf_sim.transfer import ideal_transfer
-    from kdf_sim.validation import in_range
-
-    config = load_config(args.config)
-    check_sections(config, {'transfer'})
-    spec = section(config, 'transfer', {'inertia', 'speed_rpm', 'period', 'torque', 'points'},
-                   required=('inertia', 'speed_rpm', 'torque'))
-    torque = HarmonicTorque.from_config(spec['torque'], 'transfer.torque')
-    speed_rpm = in_range('transfer.speed_rpm', spec['speed_rpm'], 0.0, 20000.0, 'rpm', low_open=True)
-    try:
-        t = ideal_transfer(torque.torque, spec['inertia'], speed_rpm * RPM, spec.get('period', torque.period),
-                           spec.get('points', 10001))
-    except InputError as error:
-        raise error.within('', 'transfer') from None
-    result = {
-        'feasible': t.feasible,
-        'C1': t.c1 if t.feasible else None,
-        'psi_minus_phi_pp_rad': t.psi_minus_phi_pp if t.feasible else None,
-        'relative_acceleration_max_rad_s2': t.relative_acceleration_max if t.feasible else None,
-        'dpsi_min': float(t.dpsi.min()) if t.feasible else None,
-        'dpsi_max': float(t.dpsi.max()) if t.feasible else None,
-        'period_rad': t.period,
-        'speed_rpm': speed_rpm,
-        'inertia_kg_m2': t.inertia,
-        'mean_removed_nm': t.mean_removed,
-        'min_feasible_speed_rpm': t.min_feasible_speed / RPM,
-        'min_feasible_inertia_kg_m2': t.min_feasible_inertia,
-        'points': int(t.phi.size),
-    }
-    if args.plot:
-        from .plots import transfer_plot
-        transfer_plot(t, args.plot)
-        result['plot'] = args.plot
-    if args.json:
-        print(json.dumps(result))
-    else:
-        for key, value in result.items():
-            print(f'{key:34} {value if not isinstance(value, float) else f"{value:.7g}"}')
-    return 0
+    from . import design_cli
+    return design_cli.transfer(args)
 
 
-COMMANDS = {'run': command_run, 'transfer': command_transfer, 'node': command_node}
+def command_synth(args, ros):
+    from . import design_cli
+    return design_cli.synth(args)
+
+
+def command_table(args, ros):
+    from . import design_cli
+    return design_cli.table(args)
+
+
+COMMANDS = {'run': command_run, 'transfer': command_transfer, 'synth': command_synth, 'table': command_table,
+            'node': command_node}
 
 
 if __name__ == '__main__':

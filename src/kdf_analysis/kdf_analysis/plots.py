@@ -37,3 +37,29 @@ def transfer_plot(transfer, path):
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
+
+
+def table_plot(table, path):
+    """The lookup table's two maps over speed and load: eccentricity (saturated points
+    marked) and phase, and the main-order residual."""
+    import numpy as np
+    speed, load = table.speed_rpm, table.load * 100
+    figure, axes = plt.subplots(1, 3, figsize=(15, 4.8), sharey=True)
+    figure.suptitle(f'KDF lookup table for {table.engine}: e_max = {table.design.eccentricity_max * 1e3:g} mm, '
+                    f'flywheel {table.design.masses.flywheel:g} kg m$^2$')
+    maps = ((table.eccentricity.T * 1e3, 'eccentricity e (mm)', 'viridis'),
+            (table.phase.T, r'phase $\beta$ (rad)', 'twilight'),
+            (table.main_order_residual.T * 100, 'main-order residual (%)', 'magma'))
+    for axis, (values, label, colours) in zip(axes, maps):
+        mesh = axis.pcolormesh(speed, load, values, shading='nearest', cmap=colours)
+        figure.colorbar(mesh, ax=axis, label=label)
+        axis.set_xlabel('speed (rpm)')
+        axis.set_title(label)
+    s, l = np.meshgrid(speed, load, indexing='ij')
+    axes[0].plot(s[table.saturated], l[table.saturated], 'x', color='white', markersize=4,
+                 label='saturated at e_max')
+    axes[0].legend(loc='lower right', fontsize=8)
+    axes[0].set_ylabel('load (%)')
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)

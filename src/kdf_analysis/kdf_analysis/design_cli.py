@@ -1,0 +1,190 @@
+"""The design commands of ``kdf``: ``transfer``, ``synth`` and ``table`` (pure logic; no rclpy)."""
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+from kdf_control.synthesis import DESIGN_PARAMETERS, engine_demand, period_angles, synthesise
+from kdf_control.table import build_table, write_table
+from kdf_sim.config import check_sections, load_config, section
+from kdf_sim.designs import builtin_design
+from kdf_sim.engine import HarmonicTorque
+from kdf_sim.engines import builtin_engine
+from kdf_sim.profile import RPM
+from kdf_sim.progress import Progress
+from kdf_sim.transfer import ideal_transfer
+from kdf_sim.validation import InputError, in_range
+
+
+def demand_source(spec, where):
+    """The demanded torque of a config section: ``torque`` (harmonics) or ``engine`` with
+    ``load``, at ``speed_rpm``. Returns (torque(phi) -> N m, its period in rad, speed rad/s,
+    description)."""
+    speed_rpm = in_range(f'{where}.speed_rpm', spec['speed_rpm'], 0.0, 20000.0, 'rpm', low_open=True)
+    speed = speed_rpm * RPM
+    if ('torque' in spec) == ('engine' in spec):
+        raise InputError(where, 'give either torque (harmonics) or engine (with load), not both or neither')
+    if 'torque' in spec:
+        if 'load' in spec:
+            raise InputError(f'{where}.load', 'applies to an engine, not to torque harmonics')
+        harmonics = HarmonicTorque.from_config(spec['torque'], f'{where}.torque')
+        return harmonics.torque, harmonics.period, speed, 'harmonics'
+    try:
+        engine = builtin_engine(spec['engine'])
+    except InputError as error:
+        raise error.within('engine', f'{where}.engine') from None
+    load = in_range(f'{where}.load', spec.get('load', 1.0), 0.0, 1.0)
+    return (lambda phi: engine.torque(phi, speed, load)), 4 * math.pi / engine.cylinders, speed, engine.name
+
+
+def transfer(args):
+    config = load_config(args.config)
+    check_sections(config, {'transfer'})
+    spec = section(config, 'transfer', {'inertia', 'speed_rpm', 'period', 'torque', 'engine', 'load', 'points'},
+                   required=('inertia', 'speed_rpm'))
+    torque, own_period, speed, source = demand_source(spec, 'transfer')
+    try:
+        t = ideal_transfer(torque, spec['inertia'], speed, spec.get('period', own_period), spec.get('points', 10001))
+    except InputError as error:
+        raise error.within('', 'transfer') from None
+    result = {
+        'feasible': t.feasible,
+        'C1': t.c1 if t.feasible else None,
+        'psi_minus_phi_pp_rad': t.psi_minus_phi_pp if t.feasible else None,
+        'relative_acceleration_max_rad_s2': t.relative_acceleration_max if t.feasible else None,
+        'dpsi_min': float(t.dpsi.min()) if t.feasible else None,
+        'dpsi_max': float(t.dpsi.max()) if t.feasible else None,
+        'period_rad': t.period,
+        'speed_rpm': speed / RPM,
+        'inertia_kg_m2': t.inertia,
+        'torque_source': source,
+        'mean_removed_nm': t.mean_removed,
+        'min_feasible_speed_rpm': t.min_feasible_speed / RPM,
+        'min_feasible_inertia_kg_m2': t.min_feasible_inertia,
+        'points': int(t.phi.size),
+    }
+    if args.plot:
+        from .plots import transfer_plot
+        transfer_plot(t, args.plot)
+        result['plot'] = args.plot
+    emit(result, args.json)
+    return 0
+
+
+def design_from(spec, where, default):
+    """A built-in design (``design``: its engine name) with ``overrides`` of its parameters."""
+    name = spec.get('design', default)
+    try:
+        design = builtin_design(name)
+    except InputError as error:
+        raise error.within('engine', f'{where}.design') from None
+    overrides = spec.get('overrides', {})
+    if not isinstance(overrides, dict):
+        raise InputError(f'{where}.overrides', 'must be a mapping of parameter: value')
+    try:
+        return design.with_parameters(**overrides)
+    except InputError as error:
+        raise error.within('', f'{where}.overrides') from None
+    except TypeError:
+        raise InputError(f'{where}.overrides', 'values must be numbers') from None
+
+
+def synth(args):
+    config = load_config(args.config)
+    check_sections(config, {'synth'})
+    spec = section(config, 'synth', {'speed_rpm', 'torque', 'engine', 'load', 'design', 'overrides', 'free',
+                                     'points'}, required=('speed_rpm',))
+    torque, _, speed, source = demand_source(spec, 'synth')
+    design = design_from(spec, 'synth', spec.get('engine', 'i3_1l0_turbo'))
+    free = spec.get('free', {})
+    if not isinstance(free, dict):
+        raise InputError('synth.free', f'must map parameter names ({", ".join(DESIGN_PARAMETERS)}) to [low, high]')
+    bounds = {}
+    for name, value in free.items():
+        if not (isinstance(value, list) and len(value) == 2):
+            raise InputError(f'synth.free.{name}', 'must be [low, high]')
+        bounds[name] = (value[0], value[1])
+    points = int(in_range('synth.points', spec.get('points', 720), 16, 10 ** 6))
+    phi = period_angles(design, points)
+    values = np.asarray(torque(phi), dtype=float)
+    try:
+        result = synthesise(design, phi, values - values.mean(), speed, bounds)
+    except InputError as error:
+        raise error.within('', 'synth') from None
+    emit({
+        'values': result.values,
+        'residual_rms_nm': result.residual_rms,
+        'relative_residual': result.relative_residual,
+        'main_order_residual': result.main_order_residual,
+        'objective_nm2': result.objective,
+        'active_bounds': result.active_bounds,
+        'success': result.success,
+        'evaluations': result.evaluations,
+        'speed_rpm': speed / RPM,
+        'torque_source': source,
+        'design': design.engine,
+        'eccentricity_max': design.eccentricity_max,
+    }, args.json)
+    return 0
+
+
+def axis(spec, field, default):
+    """An axis: a list of values, or {start, stop, count}."""
+    value = spec.get(field, default)
+    if isinstance(value, dict):
+        extra = set(value) - {'start', 'stop', 'count'}
+        if extra or len(value) != 3:
+            raise InputError(f'table.{field}', 'must be a list of values or {start, stop, count}')
+        count = int(in_range(f'table.{field}.count', value['count'], 2, 10000))
+        return np.linspace(value['start'], value['stop'], count)
+    if not isinstance(value, list):
+        raise InputError(f'table.{field}', 'must be a list of values or {start, stop, count}')
+    return np.asarray(value, dtype=float)
+
+
+def table(args):
+    config = load_config(args.config) if args.config else {}
+    check_sections(config, {'table'})
+    spec = section(config, 'table', {'design', 'overrides', 'speed_rpm', 'load', 'points', 'workers'})
+    if args.design:
+        spec = {**spec, 'design': args.design}
+    design = design_from(spec, 'table', 'i3_1l0_turbo')
+    speeds = axis(spec, 'speed_rpm', {'start': 600.0, 'stop': 4000.0, 'count': 30})
+    loads = axis(spec, 'load', {'start': 0.0, 'stop': 1.0, 'count': 11})
+    workers = int(in_range('workers', args.workers or spec.get('workers', 2), 1, 64))
+    points = int(in_range('table.points', spec.get('points', 360), 16, 10 ** 5))
+    bar = Progress('kdf table', len(speeds), 'speeds', enabled=not args.no_progress)
+    try:
+        result = build_table(design, speeds, loads, points, workers, progress=lambda done, _: bar.update(done))
+    except InputError as error:
+        raise error.within('', 'table') from None
+    bar.close()
+    write_table(result, args.output)
+    plot = args.plot or str(Path(args.output).with_suffix('.png'))
+    from .plots import table_plot
+    table_plot(result, plot)
+    unsaturated = ~result.saturated
+    emit({
+        'output': args.output,
+        'plot': plot,
+        'design': design.engine,
+        'speeds': int(len(speeds)),
+        'loads': int(len(loads)),
+        'eccentricity_max': design.eccentricity_max,
+        'saturated_points': int(result.saturated.sum()),
+        'main_order_residual_max_unsaturated': float(result.main_order_residual[unsaturated].max())
+        if unsaturated.any() else None,
+    }, args.json)
+    return 0
+
+
+def emit(result, as_json):
+    if as_json:
+        print(json.dumps(result))
+        return
+    for key, value in result.items():
+        if isinstance(value, dict):
+            value = ', '.join(f'{k}={v:.6g}' if isinstance(v, float) else f'{k}={v}' for k, v in value.items()) or '-'
+        elif isinstance(value, float):
+            value = f'{value:.7g}'
+        print(f'{key:36} {value}')
