@@ -11,5 +11,8 @@ run: setup
 test: setup
 	@.venv/bin/python -m pytest
 
+bench: setup
+	@.venv/bin/kdf bench
+
 clean:
 	rm -rf build .venv .pytest_cache

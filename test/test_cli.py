@@ -135,3 +135,15 @@ def test_table_writes_the_file_and_the_maps(tmp_path):
     assert 'kdf table' in result.stderr  # progress
     bad = run_kdf(['table', '--design', 'v12', '--output', str(output)])
     assert bad.returncode == 2 and 'table.design' in bad.stderr
+
+
+def test_bench_prints_one_table_of_figures():
+    # Structure only: speed targets are read off the figures, never asserted in tests.
+    result = run_kdf(['bench', '--quick', '--json'])
+    assert result.returncode == 0, result.stderr
+    out = json.loads(result.stdout)
+    assert out['quick'] and 'cores' in out['machine']
+    names = [row['name'] for row in out['rows']]
+    assert any('transfer' in n for n in names) and any('lookup table' in n for n in names)
+    for row in out['rows']:
+        assert row['figure'] > 0 and row['unit'] and row['target']

@@ -67,6 +67,7 @@ def build_parser():
                     'and the chosen design parameters within bounds.')
     synth.add_argument('--config', metavar='FILE', required=True, help='YAML file with a synth: section')
     synth.add_argument('--json', action='store_true', help='print the result as one JSON object')
+    synth.add_argument('--plot', metavar='FILE.png', help='write demanded against fitted torque')
 
     table = commands.add_parser(
         'table', help='lookup tables e(speed, load) and beta(speed, load) for the controller',
@@ -80,6 +81,12 @@ def build_parser():
     table.add_argument('--workers', type=int, help='processes (default 2)')
     table.add_argument('--json', action='store_true', help='print a summary as one JSON object')
     table.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
+
+    bench = commands.add_parser('bench', help='measure the speed figures of kdf on this machine',
+                                description='Runs every benchmark and prints one table: what was measured, the '
+                                            'figure, the target, and a baseline measured in the same run.')
+    bench.add_argument('--quick', action='store_true', help='smaller sizes (under a minute)')
+    bench.add_argument('--json', action='store_true', help='print the rows as one JSON object')
 
     node = commands.add_parser('node', help='start one node alone (as ros2 run would)',
                                description='Starts one node; ROS arguments (--ros-args -p NAME:=VALUE, '
@@ -154,7 +161,25 @@ def command_table(args, ros):
     return design_cli.table(args)
 
 
-COMMANDS = {'run': command_run, 'transfer': command_transfer, 'synth': command_synth, 'table': command_table,
+def command_bench(args, ros):
+    import platform
+
+    from kdf_sim.progress import Progress
+
+    from . import bench
+    bar = Progress('kdf bench', len(bench.BENCHMARKS), 'benchmarks')
+    rows = bench.run(args.quick, progress=lambda done, _: bar.update(done))
+    bar.close()
+    machine = f'{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}'
+    if args.json:
+        print(json.dumps({'machine': machine, 'quick': args.quick, 'rows': rows}))
+    else:
+        print(f'machine: {machine}')
+        print(bench.format_rows(rows))
+    return 0
+
+
+COMMANDS = {'run': command_run, 'bench': command_bench, 'transfer': command_transfer, 'synth': command_synth, 'table': command_table,
             'node': command_node}
 
 

@@ -4,7 +4,7 @@ import math
 from pathlib import Path
 
 import numpy as np
-from kdf_control.synthesis import DESIGN_PARAMETERS, engine_demand, period_angles, synthesise
+from kdf_control.synthesis import DESIGN_PARAMETERS, mechanism_torque, period_angles, synthesise
 from kdf_control.table import build_table, write_table
 from kdf_sim.config import check_sections, load_config, section
 from kdf_sim.designs import builtin_design
@@ -107,11 +107,12 @@ def synth(args):
     points = int(in_range('synth.points', spec.get('points', 720), 16, 10 ** 6))
     phi = period_angles(design, points)
     values = np.asarray(torque(phi), dtype=float)
+    demand = values - values.mean()
     try:
-        result = synthesise(design, phi, values - values.mean(), speed, bounds)
+        result = synthesise(design, phi, demand, speed, bounds)
     except InputError as error:
         raise error.within('', 'synth') from None
-    emit({
+    out = {
         'values': result.values,
         'residual_rms_nm': result.residual_rms,
         'relative_residual': result.relative_residual,
@@ -124,7 +125,15 @@ def synth(args):
         'torque_source': source,
         'design': design.engine,
         'eccentricity_max': design.eccentricity_max,
-    }, args.json)
+    }
+    if args.plot:
+        from .plots import synthesis_plot
+        fitted = design.with_parameters(**{k: v for k, v in result.values.items() if k in bounds})
+        made = mechanism_torque(fitted, result.values['eccentricity'], result.values['phase'], phi, speed)
+        synthesis_plot(phi, demand, made, f'synthesis for {source} at {speed / RPM:.0f} rpm: '
+                                          f'main order left {100 * result.main_order_residual:.1f} %', args.plot)
+        out['plot'] = args.plot
+    emit(out, args.json)
     return 0
 
 

@@ -63,3 +63,22 @@ def table_plot(table, path):
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
+
+
+def synthesis_plot(phi, demand, fitted, title, path):
+    """Demanded against fitted compensation torque over one period, and what is left."""
+    degrees = phi * 180 / math.pi
+    figure, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    figure.suptitle(title)
+    axes[0].plot(degrees, demand, label='demand (fluctuating engine torque)')
+    axes[0].plot(degrees, fitted, '--', label='mechanism, fitted')
+    axes[0].set_ylabel('torque (N m)')
+    axes[0].legend(fontsize=8)
+    axes[1].plot(degrees, demand - fitted, color='tab:red')
+    axes[1].set_ylabel('residual (N m)')
+    axes[1].set_xlabel(r'crank angle $\varphi$ (deg)')
+    for axis in axes:
+        axis.grid(True, alpha=0.3)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
