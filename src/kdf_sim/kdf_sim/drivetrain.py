@@ -8,7 +8,7 @@ import math
 from dataclasses import dataclass
 
 from .engine import CYCLE
-from .validation import positive, in_range
+from .validation import InputError, in_range, positive
 
 
 @dataclass
@@ -94,3 +94,78 @@ class RigidDrivetrain:
             crank_angle=math.fmod(angle, CYCLE) % CYCLE, speed=speed, load=load,
             engine_torque=engine, mean_torque=self.engine.mean_torque(speed, load),
             load_torque=dyno)
+
+
+@dataclass(frozen=True)
+class Driveline:
+    """Parameters of the parts around the engine (kg m^2, N m/rad, N m s/rad, N m, rad).
+    Illustrative values of a passenger car, not of one vehicle: a single mass flywheel of
+    0.12 kg m^2 with a clutch-disc damper puts the gearbox-input resonance near 60 Hz
+    (the 1.5th order at about 2500 rpm); the DMF's arc spring (300 N m/rad, 5.2 N m/deg, then
+    1200 N m/rad beyond 0.7 rad and an end stop at 1.0 rad) puts its resonance near 13 Hz,
+    the 1.5th order at about 540 rpm, below idle."""
+    crankshaft: float = 0.04
+    smf_flywheel: float = 0.12
+    kdf_carrier: float = 0.03
+    clutch_stiffness: float = 1500.0
+    clutch_damping: float = 2.0
+    gearbox_input: float = 0.01
+    driveline_stiffness: float = 6000.0
+    driveline_damping: float = 20.0
+    load_inertia: float = 2.0
+    dmf_primary: float = 0.10
+    dmf_secondary: float = 0.05
+    arc_stiffness: float = 300.0
+    arc_angle1: float = 0.7
+    arc_stiffness2: float = 1200.0
+    arc_stop: float = 1.0
+    arc_stop_stiffness: float = 3.0e4
+    arc_friction: float = 5.0
+    arc_slip: float = 0.2
+    arc_damping: float = 0.5
+    input_shaft_stiffness: float = 5000.0
+    input_shaft_damping: float = 2.0
+    dyno_bandwidth: float = 1.0
+
+
+DEVICES = ('smf', 'dmf', 'kdf')
+
+
+def build_drivetrain(engine, device, design=None, driveline=Driveline()):
+    """The drivetrain of ``engine`` with the flywheel ``device`` (smf, dmf or kdf with the
+    ``design``) on a dynamometer that holds the operating speed:
+    crankshaft -> [flywheel device] -> gearbox input -> driveline -> load."""
+    from .assembly import Assembly, attach_engine, attach_kdf
+    if device not in DEVICES:
+        raise InputError('device', f'{device!r} is not one of {", ".join(DEVICES)}')
+    d = driveline
+    a = Assembly()
+    if device == 'smf':
+        crank = a.node('crankshaft', d.crankshaft + d.smf_flywheel)
+        upstream = crank
+    elif device == 'kdf':
+        if design is None:
+            raise InputError('design', 'a KDF drivetrain needs a design')
+        crank = a.node('crankshaft', d.crankshaft + d.kdf_carrier)
+        attach_kdf(a, design, crank)
+        upstream = crank
+    else:
+        crank = a.node('crankshaft', d.crankshaft + d.dmf_primary)
+        secondary = a.node('dmf_secondary', d.dmf_secondary)
+        a.spring('arc_spring', crank, secondary, d.arc_stiffness, damping=d.arc_damping, angle1=d.arc_angle1,
+                 stiffness2=d.arc_stiffness2, stop=d.arc_stop, stop_stiffness=d.arc_stop_stiffness,
+                 friction=d.arc_friction, slip=d.arc_slip)
+        upstream = secondary
+    gearbox = a.node('gearbox_input', d.gearbox_input)
+    if device == 'dmf':
+        a.spring('input_shaft', upstream, gearbox, d.input_shaft_stiffness, damping=d.input_shaft_damping)
+    else:
+        a.spring('clutch_damper', upstream, gearbox, d.clutch_stiffness, damping=d.clutch_damping)
+    load = a.node('load', d.load_inertia)
+    a.spring('driveline', gearbox, load, d.driveline_stiffness, damping=d.driveline_damping)
+    attach_engine(a, engine, [crank])
+    total = sum(a.inertia)
+    a.dyno(load, total, d.dyno_bandwidth)
+    model = a.build()
+    model.device = device
+    return model

@@ -147,12 +147,25 @@ class SingleZonePressure:
 
     def calibrate(self, torque_of_heat, full_load_torque):
         """Sets the heat released so that the mean torque follows the full-load curve.
-        ``torque_of_heat(speed, load, heat)`` is the engine's mean torque, affine in heat."""
-        self.heat_per_load = lambda speed: _heat_for(torque_of_heat, speed, full_load_torque(speed))
+        ``torque_of_heat(speed, load, heat)`` is the engine's mean torque, affine in heat.
+        Tabulated over speed (every 50 rpm up to 10000 rpm), interpolated in between."""
+        speeds = np.linspace(0.0, 10000 * 2 * math.pi / 60, 201)
+        heats = np.array([_heat_for(torque_of_heat, w, full_load_torque(w)) for w in speeds])
+        self.heat_per_load = lambda speed: float(np.interp(speed, speeds, heats))
+
+    @property
+    def shapes(self):
+        """The two tabulated pressure shapes over ``alpha``: p = c1 shape1 + c2 shape2."""
+        return self.motored, self.heat
+
+    def coefficients(self, speed, load):
+        """(c1, c2) of the pressure at ``speed`` (rad/s) and ``load``: intake pressure (Pa)
+        and heat released per cycle (J)."""
+        heat = load * self.heat_per_load(speed) if self.heat_per_load else 0.0
+        return self.intake(speed, load), heat
 
     def pressure(self, alpha, speed, load):
-        heat = load * self.heat_per_load(speed) if self.heat_per_load else 0.0
-        return self.pressure_with_heat(alpha, speed, load, heat)
+        return self.pressure_with_heat(alpha, speed, load, self.coefficients(speed, load)[1])
 
     def pressure_with_heat(self, alpha, speed, load, heat):
         shape = self.intake(speed, load) * self.motored + heat * self.heat
@@ -211,9 +224,18 @@ class MeasuredPressure:
             return 1.0
         return float(np.interp(speed, self.peak_speed, self.peak_pressure)) / self.trace_peak
 
+    @property
+    def shapes(self):
+        """The two tabulated pressure shapes over ``alpha``: p = c1 shape1 + c2 shape2."""
+        return self.base, self.combustion
+
+    def coefficients(self, speed, load):
+        scale = self.speed_scale(speed)
+        return scale, scale * load
+
     def pressure(self, alpha, speed, load):
-        shape = self.speed_scale(speed) * (self.base + load * self.combustion)
-        return _periodic_interp(alpha, self.alpha, shape)
+        c1, c2 = self.coefficients(speed, load)
+        return _periodic_interp(alpha, self.alpha, c1 * self.base + c2 * self.combustion)
 
 
 def read_trace(path, angle_unit='deg', pressure_unit='MPa', tdc=0.0):

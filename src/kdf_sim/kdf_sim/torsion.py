@@ -1,0 +1,220 @@
+"""Compiled core of the torsional drivetrain models: the equations of motion of a set of
+rotating bodies and their fixed-step integration (classical Runge-Kutta, 4th order).
+
+A model is a ``Plan`` of plain arrays (built by ``kdf_sim.drivetrain``):
+
+- degrees of freedom ``q`` (rad) with constant inertias and absolute damping;
+- *variable inertias* on a degree of freedom: an inertia ``J(u)`` that depends on the angle
+  ``u = ratio * q_node - offset`` (the KDF mechanism with ``u = i (phi - beta)``, the oscillating
+  masses of the cylinders with ``u`` the crank angle). ``J`` and ``dJ/du`` are tabulated on a
+  periodic grid over 2 pi and interpolated by cubic Hermite polynomials, so that the
+  interpolated ``J'`` is exactly the derivative of the interpolated ``J`` (energy is conserved);
+- the equation of a degree of freedom with a variable inertia is the Lagrange equation
+  ``J(q) qddot + J'(q) qdot^2 / 2 = torques``;
+- *torque tables*: a torque on a degree of freedom tabulated over its angle in the
+  four-stroke cycle (the gas torque of the cylinders at the operating point), linearly
+  interpolated;
+- *springs* between two degrees of freedom (or one and the ground): piecewise-linear
+  stiffness with a second stage and an end stop, viscous damping and regularised Coulomb
+  friction (the DMF arc spring; a plain shaft has only the first stage and damping);
+- a *load* on one degree of freedom: a dynamometer holding a reference speed (PI with
+  feed-forward) or a road load ``a + b qdot^2``.
+
+The state holds, after the angles and speeds, the dynamometer's integral and three energy
+accounts (work of the torque tables, work of the load, energy dissipated), so that the
+energy balance of any model can be checked."""
+import math
+
+import numpy as np
+from numba import njit
+
+# Columns of the spring parameter rows.
+K1, ANGLE1, K2, STOP, K_STOP, DAMPING, FRICTION, SLIP = range(8)
+# Load modes.
+LOAD_NONE, LOAD_DYNO, LOAD_ROAD = 0, 1, 2
+# Extra states after q and qdot.
+DYNO, WORK_TABLES, WORK_LOAD, DISSIPATED = range(4)
+EXTRA = 4
+
+
+@njit(cache=True, error_model='numpy', fastmath=True)
+def hermite(values, slopes, u, period):
+    """Periodic cubic Hermite interpolation on a uniform grid: (value, d value / du)."""
+    count = values.shape[0]
+    h = period / count
+    s = (u % period) / h
+    i = int(s)
+    if i >= count:
+        i = count - 1
+    t = s - i
+    j = i + 1 if i + 1 < count else 0
+    y0, y1 = values[i], values[j]
+    d0, d1 = slopes[i] * h, slopes[j] * h
+    t2 = t * t
+    t3 = t2 * t
+    y = (2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * d0 + (-2 * t3 + 3 * t2) * y1 + (t3 - t2) * d1
+    dy = (6 * t2 - 6 * t) * y0 + (3 * t2 - 4 * t + 1) * d0 + (-6 * t2 + 6 * t) * y1 + (3 * t2 - 2 * t) * d1
+    return y, dy / h
+
+
+@njit(cache=True, error_model='numpy', fastmath=True)
+def linear(values, u, period):
+    """Periodic linear interpolation on a uniform grid."""
+    count = values.shape[0]
+    h = period / count
+    s = (u % period) / h
+    i = int(s)
+    if i >= count:
+        i = count - 1
+    t = s - i
+    j = i + 1 if i + 1 < count else 0
+    return values[i] + t * (values[j] - values[i])
+
+
+@njit(cache=True, error_model='numpy', fastmath=True)
+def spring_torque(p, delta, rate):
+    """Elastic torque of a spring row ``p`` at the relative angle ``delta`` and its
+    dissipative torque at the relative speed ``rate`` (both act against ``delta``)."""
+    a = abs(delta)
+    if a <= p[ANGLE1]:
+        elastic = p[K1] * a
+    else:
+        elastic = p[K1] * p[ANGLE1] + p[K2] * (a - p[ANGLE1])
+    if a > p[STOP]:
+        elastic += p[K_STOP] * (a - p[STOP])
+    if delta < 0:
+        elastic = -elastic
+    dissipative = p[DAMPING] * rate
+    if p[FRICTION] > 0:
+        dissipative += p[FRICTION] * math.tanh(rate / p[SLIP])
+    return elastic, dissipative
+
+
+@njit(cache=True, error_model='numpy', fastmath=True)
+def spring_energy(p, delta):
+    """Potential energy of a spring row at the relative angle ``delta`` (J)."""
+    a = abs(delta)
+    if a <= p[ANGLE1]:
+        energy = 0.5 * p[K1] * a * a
+    else:
+        b = a - p[ANGLE1]
+        energy = 0.5 * p[K1] * p[ANGLE1] ** 2 + p[K1] * p[ANGLE1] * b + 0.5 * p[K2] * b * b
+    if a > p[STOP]:
+        energy += 0.5 * p[K_STOP] * (a - p[STOP]) ** 2
+    return energy
+
+
+@njit(cache=True, error_model='numpy', fastmath=True)
+def derivatives(y, out, n, inertia, damping,
+                vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
+                tt_node, tt_offset, tt_tables,
+                sp_i, sp_j, sp_par,
+                load_mode, load_node, load_par, mass, torque):
+    """Time derivative of the state ``y`` into ``out``. ``load_par``: dyno [reference speed,
+    feed-forward torque, gain, integral gain]; road [a, b]. ``mass`` and ``torque`` are
+    scratch arrays of length n."""
+    q = y[:n]
+    w = y[n:2 * n]
+    dissipated = 0.0
+    for k in range(n):
+        mass[k] = inertia[k]
+        torque[k] = -damping[k] * w[k]
+        dissipated += damping[k] * w[k] * w[k]
+    # Variable inertias: J(u) qddot + J'(q) qdot^2 / 2 on their degree of freedom.
+    for k in range(vi_node.shape[0]):
+        node = vi_node[k]
+        u = vi_ratio[k] * q[node] - vi_offset[k]
+        j0, dj0 = hermite(vi_values[k], vi_slopes[k], u, 2 * math.pi)
+        mass[node] += j0
+        torque[node] -= 0.5 * dj0 * vi_ratio[k] * w[node] * w[node]
+    # Torque tables over the four-stroke cycle.
+    work_tables = 0.0
+    for k in range(tt_node.shape[0]):
+        node = tt_node[k]
+        t = linear(tt_tables[k], q[node] - tt_offset[k], 4 * math.pi)
+        torque[node] += t
+        work_tables += t * w[node]
+    # Springs.
+    for k in range(sp_i.shape[0]):
+        i = sp_i[k]
+        j = sp_j[k]
+        delta = q[i] - (q[j] if j >= 0 else 0.0)
+        rate = w[i] - (w[j] if j >= 0 else 0.0)
+        elastic, dissipative = spring_torque(sp_par[k], delta, rate)
+        torque[i] -= elastic + dissipative
+        if j >= 0:
+            torque[j] += elastic + dissipative
+        dissipated += dissipative * rate
+    # Load.
+    work_load = 0.0
+    out[2 * n + DYNO] = 0.0
+    if load_mode == LOAD_DYNO:
+        error = w[load_node] - load_par[0]
+        t = -(load_par[1] + load_par[2] * error + y[2 * n + DYNO])
+        out[2 * n + DYNO] = load_par[3] * error
+        torque[load_node] += t
+        work_load = t * w[load_node]
+    elif load_mode == LOAD_ROAD:
+        s = w[load_node]
+        t = -(load_par[0] + load_par[1] * s * abs(s))
+        torque[load_node] += t
+        work_load = t * s
+    for k in range(n):
+        out[k] = w[k]
+        out[n + k] = torque[k] / mass[k]
+    out[2 * n + WORK_TABLES] = work_tables
+    out[2 * n + WORK_LOAD] = work_load
+    out[2 * n + DISSIPATED] = dissipated
+
+
+@njit(cache=True, error_model='numpy', fastmath=True)
+def integrate(y, h, steps, n, inertia, damping,
+              vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
+              tt_node, tt_offset, tt_tables,
+              sp_i, sp_j, sp_par, load_mode, load_node, load_par):
+    """Advances ``y`` in place by ``steps`` RK4 steps of ``h`` seconds."""
+    size = y.shape[0]
+    k1 = np.empty(size)
+    k2 = np.empty(size)
+    k3 = np.empty(size)
+    k4 = np.empty(size)
+    tmp = np.empty(size)
+    mass = np.empty(n)
+    torque = np.empty(n)
+    for _ in range(steps):
+        derivatives(y, k1, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
+                    tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par,
+                    load_mode, load_node, load_par, mass, torque)
+        for m in range(size):
+            tmp[m] = y[m] + 0.5 * h * k1[m]
+        derivatives(tmp, k2, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
+                    tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par,
+                    load_mode, load_node, load_par, mass, torque)
+        for m in range(size):
+            tmp[m] = y[m] + 0.5 * h * k2[m]
+        derivatives(tmp, k3, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
+                    tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par,
+                    load_mode, load_node, load_par, mass, torque)
+        for m in range(size):
+            tmp[m] = y[m] + h * k3[m]
+        derivatives(tmp, k4, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
+                    tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par,
+                    load_mode, load_node, load_par, mass, torque)
+        for m in range(size):
+            y[m] += h / 6.0 * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
+
+
+@njit(cache=True, error_model='numpy', fastmath=True)
+def record(y, h, every, samples, n, inertia, damping,
+           vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
+           tt_node, tt_offset, tt_tables,
+           sp_i, sp_j, sp_par, load_mode, load_node, load_par):
+    """Integrates ``every`` steps per row of ``samples`` and writes the state after each
+    row's steps into it."""
+    rows = samples.shape[0]
+    for r in range(rows):
+        integrate(y, h, every, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values,
+                  vi_slopes, tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par,
+                  load_mode, load_node, load_par)
+        samples[r, :] = y
+    return rows
