@@ -91,6 +91,10 @@ class Assembly:
         with the excitation's coefficients at the operating point."""
         self.tables.append((node, float(offset), np.atleast_2d(tables)))
 
+    def total_inertia(self):
+        """Sum of all inertias, the variable ones at their mean (kg m^2)."""
+        return sum(self.inertia) + sum(float(v[3][0].mean()) for v in self.variable)
+
     def dyno(self, node, inertia_hint, bandwidth=1.0):
         """A dynamometer on ``node`` holding the reference speed: PI with feed-forward of the
         mean torque, crossover at ``bandwidth`` (Hz) for the inertia it moves."""

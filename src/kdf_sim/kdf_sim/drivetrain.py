@@ -164,8 +164,7 @@ def build_drivetrain(engine, device, design=None, driveline=Driveline()):
     load = a.node('load', d.load_inertia)
     a.spring('driveline', gearbox, load, d.driveline_stiffness, damping=d.driveline_damping)
     attach_engine(a, engine, [crank])
-    total = sum(a.inertia)
-    a.dyno(load, total, d.dyno_bandwidth)
+    a.dyno(load, a.total_inertia(), d.dyno_bandwidth)
     model = a.build()
     model.device = device
     return model

@@ -1,0 +1,81 @@
+"""The drivetrain models: energy balance, closed forms, and the KDF's compensation."""
+import math
+
+import numpy as np
+import pytest
+from kdf_control.synthesis import engine_demand, period_angles, synthesise
+from kdf_sim.designs import I3_DESIGN
+from kdf_sim.drivetrain import DEVICES, Driveline, build_drivetrain
+from kdf_sim.engine import harmonic_analysis
+from kdf_sim.engines import builtin_engine
+from kdf_sim.mechanism import dynamics
+from kdf_sim.profile import RPM
+from kdf_sim.steady import steady_state
+
+ENGINE = builtin_engine('i3_1l0_turbo')
+
+
+@pytest.mark.parametrize('device', DEVICES)
+def test_energy_balance_closes(device):
+    # Stored (kinetic + spring) energy gained = work of the engine + work of the load - dissipated.
+    model = build_drivetrain(ENGINE, device, I3_DESIGN)
+    speed = 1800 * RPM
+    model.set_operating_point(speed, 1.0)
+    model.set_actuators(0.002, 1.0)
+    model.start(speed * 0.97)  # off the operating point: the dyno works, the springs swing
+    stored0 = model.kinetic_energy() + model.potential_energy()
+    flow = 0.0
+    for _ in range(50):
+        model.advance(5e-5, 200)
+        engine, load, dissipated = model.energy_accounts()
+        flow = max(flow, abs(engine) + abs(load) + dissipated)
+    stored = model.kinetic_energy() + model.potential_energy()
+    engine, load, dissipated = model.energy_accounts()
+    assert dissipated > 0 and engine > 0 and load < 0
+    assert stored - stored0 == pytest.approx(engine + load - dissipated, abs=1e-7 * flow)
+
+
+def test_free_crankshaft_follows_the_rigid_body_closed_form():
+    # With a very soft clutch the crankshaft is a free inertia J under the engine torque:
+    # main-order speed amplitude T_k / (J k Omega) (the oscillating masses add their own
+    # inertia torque, which has no 1.5th order in a 3-cylinder). At zero load the mean
+    # torque is zero, so the soft clutch carries nothing and its slow mode stays quiet.
+    soft = Driveline(clutch_stiffness=1.0, clutch_damping=0.0)
+    model = build_drivetrain(ENGINE, 'smf', driveline=soft)
+    speed = 2500 * RPM
+    state = steady_state(model, speed, 0.0, 1.5, max_step=5e-5, max_cycles=60)
+    _, orders, amplitudes, _ = harmonic_analysis(lambda a: ENGINE.gas_torques(a, speed, 0.0).sum(axis=0),
+                                                 max_order=6, points=5760)
+    inertia = soft.crankshaft + soft.smf_flywheel
+    expected = amplitudes[orders == 1.5][0] / (inertia * 1.5 * speed) / RPM
+    # The undamped 0.4 Hz mode of the soft clutch never settles: it moves the mean speed
+    # a little, not the main order.
+    assert state.mean_speed_rpm['crankshaft'] == pytest.approx(2500, rel=2e-3)
+    assert state.main_order_speed_rpm['crankshaft'] == pytest.approx(expected, rel=0.02)
+
+
+def test_kdf_at_zero_eccentricity_is_a_single_mass_flywheel():
+    speed = 2200 * RPM
+    kdf = build_drivetrain(ENGINE, 'kdf', I3_DESIGN)
+    mechanism = dynamics(I3_DESIGN.geometry, I3_DESIGN.masses, 0.0, 0.0, np.array([0.0])).inertia[0]
+    d = Driveline()
+    smf = build_drivetrain(ENGINE, 'smf', driveline=Driveline(smf_flywheel=d.kdf_carrier + mechanism))
+    a = steady_state(kdf, speed, 1.0, 1.5, eccentricity=0.0, tolerance=1e-10, max_cycles=1000)
+    b = steady_state(smf, speed, 1.0, 1.5, tolerance=1e-10, max_cycles=1000)
+    assert a.converged and b.converged
+    for name in ('crankshaft', 'gearbox_input'):
+        assert a.main_order_speed_rpm[name] == pytest.approx(b.main_order_speed_rpm[name], rel=1e-6)
+
+
+@pytest.mark.parametrize('speed_rpm, load', [(2000, 1.0), (3000, 0.5), (1400, 0.3)])
+def test_kdf_with_synthesised_settings_cancels_the_main_order(speed_rpm, load):
+    speed = speed_rpm * RPM
+    phi = period_angles(I3_DESIGN)
+    fit = synthesise(I3_DESIGN, phi, engine_demand(ENGINE, speed, load, phi), speed)
+    assert not fit.active_bounds
+    model = build_drivetrain(ENGINE, 'kdf', I3_DESIGN)
+    off = steady_state(model, speed, load, 1.5, eccentricity=0.0)
+    on = steady_state(model, speed, load, 1.5, eccentricity=fit.values['eccentricity'], phase=fit.values['phase'])
+    # The paper: at this setting the main order of the crankshaft vibration vanishes.
+    assert on.main_order_speed_rpm['crankshaft'] < 0.1 * off.main_order_speed_rpm['crankshaft']
+    assert on.main_order_speed_rpm['gearbox_input'] < 0.1 * off.main_order_speed_rpm['gearbox_input']
