@@ -1,0 +1,110 @@
+"""Lookup of eccentricity and phase in a table over speed and load (the controller's map).
+
+Bilinear in speed and load; the phase on its circle (period ``phase_period``, 2 pi / i),
+so that no interpolation runs the long way round; inputs outside the grid are clamped to
+its edges. Tables come from the YAML file of ``kdf table`` or from flat ROS parameters
+(axes plus a row-major grid, one row per speed)."""
+import math
+
+import numpy as np
+import yaml
+
+from kdf_sim.validation import InputError, finite
+
+
+class Lookup:
+    def __init__(self, speed_rpm, load, eccentricity, phase, eccentricity_max, phase_period=2 * math.pi):
+        self.speed_rpm = _axis('speed_rpm', speed_rpm)
+        self.load = _axis('load', load)
+        shape = (self.speed_rpm.size, self.load.size)
+        self.eccentricity = _grid('eccentricity', eccentricity, shape)
+        self.phase = _grid('phase', phase, shape)
+        self.eccentricity_max = finite('eccentricity_max', eccentricity_max)
+        if self.eccentricity_max <= 0:
+            raise InputError('eccentricity_max', f'must be > 0 m, got {self.eccentricity_max:g}')
+        bad = (self.eccentricity < 0) | (self.eccentricity > self.eccentricity_max * (1 + 1e-9))
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise InputError(f'table.eccentricity[{i}][{j}]', f'must be in [0, {self.eccentricity_max:g}] m, '
+                                                        f'got {self.eccentricity[i, j]:g}')
+        self.phase_period = finite('phase_period', phase_period)
+        if self.phase_period <= 0:
+            raise InputError('phase_period', f'must be > 0 rad, got {self.phase_period:g}')
+
+    @classmethod
+    def from_file(cls, path):
+        try:
+            with open(path, encoding='utf-8') as stream:
+                data = yaml.safe_load(stream)
+        except OSError as error:
+            raise InputError('table', f'cannot read {path}: {error.strerror}') from None
+        except yaml.YAMLError:
+            raise InputError('table', f'{path} is not valid YAML') from None
+        if not isinstance(data, dict):
+            raise InputError('table', f'{path} does not hold a lookup table')
+        for key in ('speed_rpm', 'load', 'eccentricity', 'phase', 'eccentricity_max'):
+            if key not in data:
+                raise InputError(f'table.{key}', f'missing in {path}')
+        return cls(data['speed_rpm'], data['load'], data['eccentricity'], data['phase'], data['eccentricity_max'],
+                   data.get('phase_period', 2 * math.pi))
+
+    @classmethod
+    def from_table(cls, table):
+        """From a ``kdf_control.table.LookupTable``."""
+        return cls(table.speed_rpm, table.load, table.eccentricity, table.phase, table.design.eccentricity_max,
+                   table.phase_period)
+
+    @classmethod
+    def from_flat(cls, speed_rpm, load, eccentricity, phase, eccentricity_max, phase_period):
+        """From ROS parameters: axes and row-major grids (row = speed) as flat lists."""
+        rows, columns = len(speed_rpm), len(load)
+        for name, values in (('eccentricity', eccentricity), ('phase', phase)):
+            if len(values) != rows * columns:
+                raise InputError(f'table.{name}', f'needs {rows} x {columns} = {rows * columns} values '
+                                                  f'(speed_rpm x load), got {len(values)}')
+        return cls(speed_rpm, load, np.reshape(eccentricity, (rows, columns)), np.reshape(phase, (rows, columns)),
+                   eccentricity_max, phase_period)
+
+    def at(self, speed_rpm, load):
+        """(eccentricity in m, phase in rad) at the operating point, clamped to the grid."""
+        i, u = _cell(self.speed_rpm, speed_rpm)
+        j, v = _cell(self.load, load)
+        weights = ((1 - u) * (1 - v), (1 - u) * v, u * (1 - v), u * v)
+        cells = ((i, j), (i, j + 1), (i + 1, j), (i + 1, j + 1))
+        e = sum(w * self.eccentricity[c] for w, c in zip(weights, cells))
+        # Phase: the weighted mean of unit vectors on the circle of period phase_period.
+        scale = 2 * math.pi / self.phase_period
+        z = sum(w * np.exp(1j * scale * self.phase[c]) for w, c in zip(weights, cells))
+        return float(e), float(np.angle(z) / scale)
+
+
+def _cell(axis, x):
+    x = min(max(float(x), axis[0]), axis[-1])
+    i = min(int(np.searchsorted(axis, x, side='right')) - 1, axis.size - 2)
+    return i, (x - axis[i]) / (axis[i + 1] - axis[i])
+
+
+def _axis(field, values):
+    values = np.asarray(values, dtype=float)
+    if values.ndim != 1 or values.size < 2:
+        raise InputError(f'table.{field}', 'needs at least two values')
+    if not np.all(np.isfinite(values)):
+        raise InputError(f'table.{field}', 'values must be finite')
+    if np.any(np.diff(values) <= 0):
+        raise InputError(f'table.{field}', 'values must increase strictly')
+    return values
+
+
+def _grid(field, values, shape):
+    try:
+        values = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f'table.{field}', 'must be a grid of numbers') from None
+    if values.shape != shape:
+        raise InputError(f'table.{field}', f'must be {shape[0]} x {shape[1]} (speed_rpm x load), '
+                                           f'got {"x".join(map(str, values.shape))}')
+    holes = ~np.isfinite(values)
+    if holes.any():
+        i, j = np.argwhere(holes)[0]
+        raise InputError(f'table.{field}[{i}][{j}]', 'is not a finite number (a hole in the table)')
+    return values
