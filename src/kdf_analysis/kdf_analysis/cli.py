@@ -82,6 +82,24 @@ def build_parser():
     table.add_argument('--json', action='store_true', help='print a summary as one JSON object')
     table.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
 
+    sweep = commands.add_parser(
+        'sweep', help="the paper's Fig. 6: main-order vibration over speed for KDF, DMF and SMF",
+        description='Steady states over speed at each load for the KDF with fixed eccentricity (e_max) and '
+                    'with eccentricity and phase from the lookup table, the DMF and the single mass flywheel; '
+                    'with --engine mendes2008_6cyl --device none, the vibratory torques of its crankshaft.')
+    sweep.add_argument('--engine', default='i3_1l0_turbo', help='built-in engine (default i3_1l0_turbo)')
+    sweep.add_argument('--device', action='append', help='kdf_fixed, kdf_scheduled, dmf, smf (repeat; default '
+                                                          'all), or none (crankshaft check of mendes2008_6cyl)')
+    sweep.add_argument('--load', action='append', type=float, help='load 0..1 (repeat; default 1.0 and 0.5)')
+    sweep.add_argument('--speed-rpm', nargs=3, type=float, metavar=('START', 'STOP', 'COUNT'),
+                       help='speed grid (default 800 4000 35; 1000 2550 16 for --device none)')
+    sweep.add_argument('--table', metavar='FILE.yaml', help='lookup table from kdf table (default: built for '
+                                                            'the engine\'s design)')
+    sweep.add_argument('--workers', type=int, default=2, help='processes (default 2)')
+    sweep.add_argument('--plot', metavar='FILE.png', default='kdf_sweep.png', help='plot (default kdf_sweep.png)')
+    sweep.add_argument('--json', action='store_true', help='print the curves as one JSON object')
+    sweep.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
+
     bench = commands.add_parser('bench', help='measure the speed figures of kdf on this machine',
                                 description='Runs every benchmark and prints one table: what was measured, the '
                                             'figure, the target, and a baseline measured in the same run.')
@@ -146,6 +164,11 @@ def command_node(args, ros):
     return code
 
 
+def command_sweep(args, ros):
+    from . import design_cli
+    return design_cli.sweep_command(args)
+
+
 def command_transfer(args, ros):
     from . import design_cli
     return design_cli.transfer(args)
@@ -180,6 +203,7 @@ def command_bench(args, ros):
 
 
 COMMANDS = {'run': command_run, 'bench': command_bench, 'transfer': command_transfer, 'synth': command_synth, 'table': command_table,
+            'sweep': command_sweep,
             'node': command_node}
 
 

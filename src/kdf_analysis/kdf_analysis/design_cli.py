@@ -197,3 +197,54 @@ def emit(result, as_json):
         elif isinstance(value, float):
             value = f'{value:.7g}'
         print(f'{key:36} {value}')
+
+
+def sweep_command(args):
+    from kdf_control.lookup import Lookup
+
+    from . import sweep
+    from .plots import chain_plot, sweep_plot
+    devices = args.device or list(sweep.DEVICES)
+    loads = args.load or ([1.0] if devices == ['none'] else [1.0, 0.5])
+    for i, load in enumerate(loads):
+        in_range(f'--load[{i}]', load, 0.0, 1.0)
+    workers = int(in_range('--workers', args.workers, 1, 64))
+    if devices == ['none']:
+        start, stop, count = args.speed_rpm or (1000.0, 2550.0, 16)
+    else:
+        if 'none' in devices:
+            raise InputError('--device', 'none (the crankshaft check) runs alone')
+        start, stop, count = args.speed_rpm or (800.0, 4000.0, 35)
+    in_range('--speed-rpm START', start, 0.0, 20000.0, 'rpm', low_open=True)
+    in_range('--speed-rpm STOP', stop, start, 20000.0, 'rpm', low_open=True)
+    speeds = sweep.rpm_grid(start, stop, int(in_range('--speed-rpm COUNT', count, 2, 1000)))
+    bar = Progress('kdf sweep', 1, 'runs', enabled=not args.no_progress)
+
+    def progress(done, total):
+        bar.total = total
+        bar.update(done)
+    if devices == ['none']:
+        result = sweep.chain_sweep(args.engine, speeds, loads[0], workers, progress)
+        chain_plot(result, args.plot)
+    else:
+        lookup = Lookup.from_file(args.table) if args.table else None
+        result = sweep.sweep(args.engine, speeds, loads, devices, workers, progress, lookup)
+        result['shape'] = sweep.shape_checks(result)
+        sweep_plot(result, args.plot)
+    bar.close()
+    result['plot'] = args.plot
+    if args.json:
+        print(json.dumps(result))
+    elif devices == ['none']:
+        print(f"eigenfrequencies_hz {', '.join(f'{f:.0f}' for f in result['eigenfrequencies_hz'])}")
+        for shaft in result['shafts']:
+            print(f"{shaft['name']:15} max vibratory torque {max(shaft['vibratory_torque_nm']):8.0f} N m")
+    else:
+        for entry in result['loads']:
+            print(f"load {entry['load']:.2f}: full compensation at {entry['full_compensation_speed_rpm']:.0f} rpm")
+            for d in entry['devices']:
+                print(f"  {d['device']:14} crankshaft {min(d['crank_main_order_rpm']):7.2f} .. "
+                      f"{max(d['crank_main_order_rpm']):7.2f} rpm, gearbox input "
+                      f"{min(d['gearbox_main_order_rpm']):7.2f} .. {max(d['gearbox_main_order_rpm']):7.2f} rpm")
+        print(f"plot {args.plot}")
+    return 0

@@ -82,3 +82,49 @@ def synthesis_plot(phi, demand, fitted, title, path):
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
+
+
+LABELS = {'kdf_fixed': ('KDF, fixed e = e_max', 'tab:red', '-'),
+          'kdf_scheduled': ('KDF, e and beta from the table', 'tab:green', '-'),
+          'dmf': ('DMF', 'tab:blue', '-'), 'smf': ('single mass flywheel', 'tab:gray', '-')}
+
+
+def sweep_plot(result, path):
+    """Fig. 6: main-order speed vibration over speed, one panel per load; the DMF also at
+    the gearbox input (dashed)."""
+    loads = result['loads']
+    figure, axes = plt.subplots(1, len(loads), figsize=(7 * len(loads), 5), squeeze=False)
+    for axis, entry in zip(axes[0], loads):
+        for device in entry['devices']:
+            label, colour, style = LABELS[device['device']]
+            axis.plot(device['speed_rpm'], device['crank_main_order_rpm'], style, color=colour,
+                      label=f'{label}, crankshaft')
+            if device['device'] == 'dmf':
+                axis.plot(device['speed_rpm'], device['gearbox_main_order_rpm'], '--', color=colour,
+                          label='DMF, gearbox input')
+        if entry.get('full_compensation_speed_rpm'):
+            axis.axvline(entry['full_compensation_speed_rpm'], color='tab:red', alpha=0.3, linestyle=':')
+        axis.set_title(f'{result["engine"]}, load {100 * entry["load"]:.0f} %: order {result["order"]:g}')
+        axis.set_xlabel('engine speed (rpm)')
+        axis.set_ylabel('main-order speed amplitude (rpm)')
+        axis.grid(True, alpha=0.3)
+        axis.legend(fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def chain_plot(result, path):
+    """Vibratory torque of every shaft of the crankshaft chain over speed."""
+    figure, axis = plt.subplots(figsize=(8, 5))
+    for shaft in result['shafts']:
+        axis.plot(shaft['speed_rpm'], shaft['vibratory_torque_nm'], label=shaft['name'])
+    axis.set_title(f'{result["engine"]}: vibratory shaft torque, load {100 * result["load"]:.0f} %; '
+                   f'first mode {result["eigenfrequencies_hz"][0]:.0f} Hz')
+    axis.set_xlabel('engine speed (rpm)')
+    axis.set_ylabel('vibratory torque, half peak to peak (N m)')
+    axis.grid(True, alpha=0.3)
+    axis.legend(fontsize=8, ncol=2)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)

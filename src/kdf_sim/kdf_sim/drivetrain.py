@@ -168,3 +168,32 @@ def build_drivetrain(engine, device, design=None, driveline=Driveline()):
     model = a.build()
     model.device = device
     return model
+
+
+# The 6-cylinder diesel of Mendes et al. (2008): crankshaft as 9 inertias from the pulley to
+# the flywheel and the stiffness between them (shared/data/external/opentorsion-ice/README.md).
+MENDES_INERTIAS = (('pulley', 0.0170), ('gear', 0.0090), ('cyl1', 0.0467), ('cyl2', 0.0327), ('cyl3', 0.0467),
+                   ('cyl4', 0.0467), ('cyl5', 0.0327), ('cyl6', 0.0487), ('flywheel', 2.0750))
+MENDES_STIFFNESS = (1.106e6, 1.631e6, 1.253e6, 1.253e6, 1.678e6, 1.253e6, 1.253e6, 1.976e6)
+MENDES_CYLINDER_DAMPING = 2.0  # N m s/rad, absolute, at each cylinder inertia
+MENDES_LOSS_FACTOR = 0.035  # relative damping: coefficient = loss factor * stiffness / excitation frequency
+
+
+def build_crankshaft_chain(engine, speed, order=None, dyno_bandwidth=1.0):
+    """The 9-inertia crankshaft of ``mendes2008_6cyl`` with a rigid flywheel on a
+    dynamometer. The shafts' damping is the loss factor's at the excitation frequency of
+    ``order`` (default: the main order) at ``speed`` (rad/s)."""
+    from .assembly import Assembly, attach_engine
+    order = engine.main_order if order is None else order
+    frequency = order * speed
+    a = Assembly()
+    nodes = [a.node(name, inertia, MENDES_CYLINDER_DAMPING if name.startswith('cyl') else 0.0)
+             for name, inertia in MENDES_INERTIAS]
+    for k, stiffness in enumerate(MENDES_STIFFNESS):
+        a.spring(f'{MENDES_INERTIAS[k][0]}-{MENDES_INERTIAS[k + 1][0]}', nodes[k], nodes[k + 1], stiffness,
+                 damping=MENDES_LOSS_FACTOR * stiffness / frequency)
+    attach_engine(a, engine, nodes[2:8])
+    a.dyno(nodes[-1], a.total_inertia(), dyno_bandwidth)
+    model = a.build()
+    model.device = 'none'
+    return model
