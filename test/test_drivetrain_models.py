@@ -1,5 +1,4 @@
 """The drivetrain models: energy balance, closed forms, and the KDF's compensation."""
-import math
 
 import numpy as np
 import pytest

@@ -44,7 +44,7 @@ def graph(ros_context):
     executor = EventsExecutor(context=ros_context)
     sim = SimNode(context=ros_context, defaults={'duration': 1.0, 'profile.speed_rpm': [1500.0]})
     control = ControlNode(context=ros_context, parameter_overrides=[
-        Parameter('mode', value='fixed'), Parameter('fixed.eccentricity', value=0.004),
+        Parameter('mode', value='fixed'), Parameter('fixed.eccentricity', value=0.002),
         Parameter('fixed.phase', value=0.5)])
     analysis = AnalysisNode(context=ros_context)
     probe = Probe(context=ros_context)
@@ -87,7 +87,7 @@ def test_the_command_moves_the_actuators_and_orders_are_tracked(graph):
     assert spin_until(executor, lambda: sim.finished, timeout=60)
     spin_until(executor, lambda: False, timeout=0.3)
     state = probe.messages['actuator_state'][-1]
-    assert state.eccentricity == pytest.approx(0.004, rel=1e-3)
+    assert state.eccentricity == pytest.approx(0.002, rel=1e-3)
     assert state.phase == pytest.approx(0.5, rel=1e-3)
     tracks = probe.messages['order_tracks']
     assert len(tracks) >= 10
@@ -106,7 +106,7 @@ def test_a_bad_command_is_rejected_and_the_sim_keeps_running(graph, ros_context)
     publisher.publish(ActuatorCommand(mode=ActuatorCommand.MODE_FIXED, eccentricity=math.nan))
     publisher.publish(ActuatorCommand(mode=ActuatorCommand.MODE_FIXED, eccentricity=1.0))
     assert spin_until(executor, lambda: sim.rejected_commands >= 2, timeout=10)
-    assert sim.eccentricity.command in (before, 0.004)
+    assert sim.eccentricity.command in (before, 0.002)
     assert spin_until(executor, lambda: any('rejected' in s.message for d in probe.messages['/diagnostics']
                                             for s in d.status), timeout=10)
     assert spin_until(executor, lambda: sim.finished, timeout=60)

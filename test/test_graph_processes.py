@@ -28,7 +28,7 @@ def test_three_processes_exchange_every_topic(ros_context, ros_domain, tmp_path)
     processes = {
         'sim': start_kdf(['node', 'sim', '--ros-args', '-p', 'real_time_factor:=2.0'], ros_domain, tmp_path),
         'control': start_kdf(['node', 'control', '--ros-args', '-p', 'mode:=fixed',
-                              '-p', 'fixed.eccentricity:=0.003'], ros_domain, tmp_path),
+                              '-p', 'fixed.eccentricity:=0.0025'], ros_domain, tmp_path),
         'analysis': start_kdf(['node', 'analysis'], ros_domain, tmp_path),
     }
     executor = EventsExecutor(context=ros_context)
@@ -40,9 +40,9 @@ def test_three_processes_exchange_every_topic(ros_context, ros_domain, tmp_path)
         assert spin_until(executor, all_topics, timeout=60), \
             {t: len(m) for t, m in listener.messages.items()}
         command = listener.messages['actuator_command'][-1]
-        assert command.mode == ActuatorCommand.MODE_FIXED and command.eccentricity == pytest.approx(0.003)
+        assert command.mode == ActuatorCommand.MODE_FIXED and command.eccentricity == pytest.approx(0.0025)
         assert spin_until(executor, lambda: listener.messages['actuator_state'][-1].eccentricity
-                          == pytest.approx(0.003, rel=1e-3), timeout=30)
+                          == pytest.approx(0.0025, rel=1e-3), timeout=30)
         stamps = [m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec for m in listener.messages['joint_states']]
         assert all(b > a for a, b in zip(stamps, stamps[1:]))
     finally:
@@ -71,5 +71,5 @@ def test_a_node_stops_cleanly_on_a_signal(name, sig, ros_context, ros_domain, tm
 
 def test_a_finite_sim_exits_by_itself(ros_domain, tmp_path):
     process = start_kdf(['node', 'sim', '--ros-args', '-p', 'duration:=0.5'], ros_domain, tmp_path)
-    code, out, err = process.wait(timeout=60), *process.communicate()
+    code, (_, err) = process.wait(timeout=60), process.communicate()
     assert code == 0, err

@@ -59,19 +59,65 @@ def bench_orders(quick):
     return rows
 
 
-def bench_sim_model(quick):
-    from kdf_sim.drivetrain import RigidDrivetrain
-    from kdf_sim.engine import HarmonicTorque
-    from kdf_sim.profile import Profile
-    model = RigidDrivetrain(HarmonicTorque(180.0, [(1.5, 420.0, 0.0), (3.0, 90.0, 0.0)]), Profile.constant(2000, 1))
-    sim_seconds = 0.5 if quick else 2.0
-    steps = round(sim_seconds / 2.5e-4)
-    seconds = _best(lambda: [model.step(2.5e-4) for _ in range(steps)], 1)
-    return [{'name': 'sim model (rigid SMF, RK4 2.5e-4 s), real-time factor', 'figure': sim_seconds / seconds,
-             'unit': 'sim s / wall s', 'target': '>= 100 (KDF drivetrain, issue 4)'}]
+def _kdf_model():
+    from kdf_sim.designs import I3_DESIGN
+    from kdf_sim.drivetrain import build_drivetrain
+    from kdf_sim.engines import builtin_engine
+    from kdf_sim.profile import RPM
+    model = build_drivetrain(builtin_engine('i3_1l0_turbo'), 'kdf', I3_DESIGN)
+    speed = 2000 * RPM
+    model.set_operating_point(speed, 1.0)
+    model.set_actuators(0.0016, 1.66)
+    model.start(speed)
+    return model
 
 
-BENCHMARKS = (bench_transfer, bench_table, bench_orders, bench_sim_model)
+def bench_integrator(quick):
+    """The KDF drivetrain at 2000 rpm, full load: compiled fixed-step RK4 against
+    scipy's solve_ivp (RK45) on the same right-hand side run as plain Python (numba's JIT
+    off, in a subprocess), both to the same main-order result."""
+    import json
+    import subprocess
+    import sys
+
+    from kdf_sim.steady import MAX_STEP
+    model = _kdf_model()
+    model.advance(MAX_STEP, 100)  # compiled and warm
+    sim_seconds = 1.0 if quick else 5.0
+    steps = round(sim_seconds / MAX_STEP)
+    seconds = _best(lambda: model.advance(MAX_STEP, steps), 3)
+    rtf = sim_seconds / seconds
+    baseline_sim = 0.02 if quick else 0.05
+    script = ('import json, time; from kdf_analysis.bench import solve_ivp_rtf; '
+              f'print(json.dumps(solve_ivp_rtf({baseline_sim})))')
+    env = dict(os.environ, NUMBA_DISABLE_JIT='1')
+    out = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True, env=env, check=True)
+    baseline = json.loads(out.stdout.strip().splitlines()[-1])
+    return [{'name': 'KDF drivetrain 2000 rpm full load, compiled RK4 h = 2e-4 s', 'figure': rtf,
+             'unit': 'sim s / wall s', 'target': '>= 100, >= 30 x baseline', 'baseline': baseline['rtf'],
+             'baseline_name': 'solve_ivp RK45, pure-Python RHS, rtol 1e-6', 'ratio': rtf / baseline['rtf']}]
+
+
+def solve_ivp_rtf(sim_seconds):
+    """Real-time factor of solve_ivp (RK45, rtol 1e-6, atol 1e-9) on the KDF drivetrain's
+    right-hand side; run with NUMBA_DISABLE_JIT=1 for a plain-Python right-hand side."""
+    from scipy.integrate import solve_ivp
+    model = _kdf_model()
+    y0 = model.y.copy()
+    started = time.perf_counter()
+    solve_ivp(lambda t, y: model.derivatives(y), (0.0, sim_seconds), y0, method='RK45', rtol=1e-6, atol=1e-9)
+    return {'rtf': sim_seconds / (time.perf_counter() - started)}
+
+
+def bench_sweep(quick):
+    from kdf_analysis.sweep import rpm_grid, sweep
+    speeds = rpm_grid(800, 4000, 9 if quick else 35)
+    seconds = _best(lambda: sweep('i3_1l0_turbo', speeds, [1.0, 0.5]), 1)
+    return [{'name': f'Fig. 6 sweep {len(speeds)} speeds x 4 devices x 2 loads (with its table)',
+             'figure': seconds, 'unit': 's', 'target': '< 20 (35 speeds)'}]
+
+
+BENCHMARKS = (bench_transfer, bench_table, bench_orders, bench_integrator, bench_sweep)
 
 
 def run(quick=False, progress=None):

@@ -204,7 +204,7 @@ class Model:
     # Energy.
     def kinetic_energy(self, y=None):
         y = self.y if y is None else y
-        q, w = y[:self.n], y[self.n:2 * self.n]
+        w = y[self.n:2 * self.n]
         mass = self.inertia.copy()
         for k in range(self.vi_node.size):
             mass[self.vi_node[k]] += self.variable_inertia(k, y)[0]
@@ -289,30 +289,60 @@ def attach_engine(assembly, engine, nodes):
 
 class KdfAttachment:
     """The KDF mechanism as a variable inertia on the crankshaft: ``J(chi; e)`` tabulated
-    over ``chi = i (phi - beta)`` for eccentricities 0 .. e_max and blended linearly in e."""
+    over ``chi = i (phi - beta)`` for eccentricities 0 .. e_max and blended linearly in e.
+    Kept beside it, for the outputs: ``psi - phi``, ``psi'``, ``psi''`` and the rod's lever
+    ``u . D'`` over the same grid."""
 
-    def __init__(self, design, index):
+    OUTPUTS = ('psi_minus_phi', 'dpsi', 'ddpsi', 'lever')
+
+    def __init__(self, design, index, outputs):
         self.design = design
         self.index = index
+        self.bank = outputs  # name -> (BLEND, GRID)
+        self.current = {name: table[0].copy() for name, table in outputs.items()}
         self.eccentricity = 0.0
         self.phase = 0.0
 
     def set(self, model, eccentricity, phase):
         e_max = self.design.eccentricity_max
-        self.eccentricity = min(max(eccentricity, 0.0), e_max)
+        eccentricity = min(max(eccentricity, 0.0), e_max)
+        if eccentricity != self.eccentricity:
+            position = eccentricity / e_max * (BLEND - 1)
+            model.blend(self.index, position)
+            lower = min(int(position), BLEND - 2)
+            frac = position - lower
+            for name, table in self.bank.items():
+                self.current[name] = table[lower] + frac * (table[lower + 1] - table[lower])
+        self.eccentricity = eccentricity
         self.phase = phase
-        model.blend(self.index, self.eccentricity / e_max * (BLEND - 1))
         model.vi_offset[self.index] = self.design.geometry.ratio * phase
+
+    def outputs(self, phi, speed, acceleration):
+        """Flywheel angle and speed, and rod force (tension positive, N) at the crank angle
+        ``phi`` (rad), speed and acceleration."""
+        chi = self.design.geometry.ratio * (phi - self.phase)
+        value = {name: torsion.linear(table, chi, 2 * math.pi) for name, table in self.current.items()}
+        psi = phi + value['psi_minus_phi']
+        psi_ddot = value['ddpsi'] * speed ** 2 + value['dpsi'] * acceleration
+        force = -self.design.masses.flywheel * psi_ddot * value['dpsi'] / value['lever']
+        return psi, value['dpsi'] * speed, force
 
 
 def attach_kdf(assembly, design, node):
     ratio = design.geometry.ratio
     chi = np.linspace(0.0, 2 * math.pi, GRID, endpoint=False)
     values, slopes = [], []
+    outputs = {name: [] for name in KdfAttachment.OUTPUTS}
     for e in np.linspace(0.0, design.eccentricity_max, BLEND):
         d = dynamics(design.geometry, design.masses, e, 0.0, chi / ratio)
         values.append(d.inertia)
         slopes.append(d.dinertia / ratio)  # dJ/dchi
+        k = d.kinematics
+        u = (k.d - k.c) / np.abs(k.d - k.c)
+        outputs['psi_minus_phi'].append(k.psi - k.phi)
+        outputs['dpsi'].append(k.dpsi)
+        outputs['ddpsi'].append(k.ddpsi)
+        outputs['lever'].append(np.real(np.conj(u) * k.dd))
     index = assembly.variable_inertia(node, ratio, np.array(values), np.array(slopes), name='kdf')
-    assembly.kdf = KdfAttachment(design, index)
+    assembly.kdf = KdfAttachment(design, index, {name: np.array(v) for name, v in outputs.items()})
     return assembly.kdf

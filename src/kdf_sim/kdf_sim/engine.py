@@ -162,9 +162,17 @@ class SliderCrankEngine:
         return float(total[0]) if np.ndim(angle) == 0 else total
 
     def mean_torque(self, speed, load=1.0):
-        """Mean torque over the cycle (N m): the indicated work of the cylinders per 4 pi."""
-        grid = np.linspace(0.0, CYCLE, 2880, endpoint=False)
-        return float(np.mean(self.gas_torques(grid, speed, load)) * self.cylinders)
+        """Mean torque over the cycle (N m): the indicated work of the cylinders per 4 pi.
+        The pressure is c1 shape1 + c2 shape2 on the model's grid, so the mean is
+        ``c1 M1 + c2 M2 + M0`` with the shapes' mean torques, computed once."""
+        if not hasattr(self, '_mean_parts'):
+            model = self.pressure_model
+            _, dx, _ = self.cylinder.stroke(model.alpha)
+            lever = self.cylinder.area * dx * self.cylinders
+            self._mean_parts = np.array([np.mean(shape * lever) for shape in model.shapes]
+                                        + [np.mean(-self.crankcase * lever)])
+        c1, c2 = self.pressure_model.coefficients(speed, load)
+        return float(self._mean_parts @ (c1, c2, 1.0))
 
     def _mean_torque_with_heat(self, speed, load, heat):
         """Mean torque for a given heat release per cycle and cylinder (J), for calibration."""

@@ -11,7 +11,6 @@ With the complex position ``C = k exp(j phi) + e exp(j (phi + chi))``, ``chi = i
 ``psi = arg C + s arccos((a^2 + |C|^2 - l^2) / (2 a |C|))``, ``s = +1 or -1`` the assembly
 branch. ``psi'`` and ``psi''`` (derivatives by ``phi``) are analytic. All lengths in m,
 angles in rad."""
-import math
 from dataclasses import dataclass
 
 import numpy as np

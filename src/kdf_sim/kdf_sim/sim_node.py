@@ -1,8 +1,9 @@
 """Simulation node: the time authority of the kdf graph.
 
-Steps a drivetrain model in lockstep with fixed sub-steps, and after each publish
-period publishes ``/clock`` and the samples of that instant, all stamped with the same
-sim time. Runs as fast as possible (``real_time_factor`` 0) or paced on the wall clock."""
+Steps a drivetrain model (``kdf_sim.simulation``) in lockstep with fixed sub-steps, and
+after each publish period publishes ``/clock`` and the samples of that instant, all stamped
+with the same sim time. Runs as fast as possible (``real_time_factor`` 0) or paced on the
+wall clock."""
 import math
 import time
 
@@ -15,16 +16,18 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from .actuator import Actuator
-from .drivetrain import RigidDrivetrain
+from .designs import DESIGNS, builtin_design
+from .drivetrain import DEVICES, Driveline
 from .engine import HarmonicTorque
+from .engines import ENGINES, builtin_engine
 from .profile import Profile
+from .simulation import Simulation, actuators
+from .steady import MAX_STEP
 from .rosutil import DOUBLE_ARRAY, OK, WARN, descriptor, diagnostic, node_main, time_msg
 from .validation import InputError
 
-# Built-in engine excitation until the engine models land: a 3-cylinder four-stroke at
-# full load, mean torque and its 1.5th and 3rd orders (N m).
-DEFAULT_TORQUE = {'mean': 180.0, 'orders': [1.5, 3.0], 'amplitudes': [420.0, 90.0], 'phases': [0.0, 0.0]}
+# The torque of engine 'harmonic': a 3-cylinder-like mean and 1.5th and 3rd orders (N m).
+DEFAULT_TORQUE = {'mean': 170.0, 'orders': [1.5, 3.0], 'amplitudes': [350.0, 90.0], 'phases': [0.0, 0.0]}
 MAX_STEPS_PER_CALLBACK = 200  # publish periods per timer callback when paced and behind
 
 
@@ -35,18 +38,21 @@ class SimNode(Node):
         super().__init__('kdf_sim', **kwargs)
         self.finished = False
         p = self._declare_parameters(defaults or {})
-        self.model = RigidDrivetrain(
-            HarmonicTorque(p['torque.mean'], list(zip(p['torque.orders'], p['torque.amplitudes'],
-                                                       p['torque.phases']))),
-            Profile(p['profile.time'], p['profile.speed_rpm'], p['profile.load']),
-            p['inertia_crankshaft'], p['inertia_flywheel'], p['dyno_bandwidth'])
-        self.eccentricity = Actuator('actuator.eccentricity', 0.0, p['actuator.eccentricity_max'],
-                                     p['actuator.eccentricity_rate_limit'], p['actuator.time_constant'])
-        self.phase = Actuator('actuator.phase', -math.pi, math.pi, p['actuator.phase_rate_limit'],
-                              p['actuator.time_constant'])
+        if p['engine'] == 'harmonic':
+            engine = HarmonicTorque(p['torque.mean'], list(zip(p['torque.orders'], p['torque.amplitudes'],
+                                                                p['torque.phases'])))
+        else:
+            engine = builtin_engine(p['engine'])
+        design = builtin_design(p['design'] or (p['engine'] if p['engine'] in DESIGNS else 'i3_1l0_turbo'))
+        e_max = p['actuator.eccentricity_max'] or design.eccentricity_max
+        self.eccentricity, self.phase = actuators(e_max, p['actuator.eccentricity_rate_limit'],
+                                                  p['actuator.phase_rate_limit'], p['actuator.time_constant'])
+        self.simulation = Simulation(engine, p['device'], design.with_parameters(eccentricity_max=e_max),
+                                     Profile(p['profile.time'], p['profile.speed_rpm'], p['profile.load']),
+                                     self.eccentricity, self.phase, p['step_size'],
+                                     Driveline(dyno_bandwidth=p['dyno_bandwidth']))
         self.period_ns = round(1e9 / p['publish_rate'])
         self.substeps = max(1, math.ceil(self.period_ns * 1e-9 / p['step_size'] - 1e-9))
-        self.step = self.period_ns * 1e-9 / self.substeps
         self.duration = p['duration']
         self.real_time_factor = p['real_time_factor']
         self.diagnostics_period_ns = round(p['diagnostics_period'] * 1e9)
@@ -75,21 +81,28 @@ class SimNode(Node):
     def _declare_parameters(self, defaults):
         specs = {
             'publish_rate': (1000.0, 'Rate of published samples (Hz of sim time)', 1.0, 100000.0, True),
-            'step_size': (2.5e-4, 'Largest integrator step (s); each publish period is split into equal steps',
-                          1e-7, 1e-2, True),
+            'step_size': (MAX_STEP, 'Largest integrator step (s); each publish period is split into equal '
+                                    'RK4 steps', 1e-7, 1e-2, True),
             'real_time_factor': (0.0, 'Sim seconds per wall second; 0 = as fast as possible', 0.0, 1000.0, False),
             'duration': (0.0, 'Sim time after which the node stops (s); 0 = run until stopped', 0.0, 1e6, True),
             'diagnostics_period': (1.0, 'Period of the status on /diagnostics (s of sim time)', 0.001, 3600.0, True),
-            'inertia_crankshaft': (0.05, 'Crankshaft inertia (kg m^2)', 1e-6, 100.0, True),
-            'inertia_flywheel': (0.10, 'Flywheel inertia (kg m^2)', 1e-6, 100.0, True),
             'dyno_bandwidth': (1.0, 'Bandwidth of the dynamometer speed control (Hz)', 1e-3, 100.0, True),
             'torque.mean': (DEFAULT_TORQUE['mean'], 'Mean engine torque at full load (N m)', -1e5, 1e5, True),
-            'actuator.eccentricity_max': (0.008, 'End of travel of the eccentricity e (m)', 0.0, 1.0, True),
+            'actuator.eccentricity_max': (0.0, "End of travel of the eccentricity e (m); 0 = the design's e_max",
+                                          0.0, 1.0, True),
             'actuator.eccentricity_rate_limit': (0.02, 'Largest rate of e (m/s)', 1e-9, 100.0, True),
             'actuator.phase_rate_limit': (3.0, 'Largest rate of the phase beta (rad/s)', 1e-9, 1000.0, True),
             'actuator.time_constant': (0.02, 'Time constant of both actuators (s)', 1e-6, 100.0, True),
         }
         values = {}
+        strings = {
+            'engine': ('i3_1l0_turbo', f'Engine: {", ".join(sorted(ENGINES))} or harmonic (torque.*)'),
+            'device': ('kdf', f'Flywheel: {", ".join(DEVICES)}'),
+            'design': ('', "KDF design (built-in, by engine name); empty = the engine's, else i3_1l0_turbo"),
+        }
+        for name, (default, text) in strings.items():
+            values[name] = self.declare_parameter(name, str(defaults.get(name, default)),
+                                                  descriptor(text, read_only=True)).value
         for name, (default, text, low, high, read_only) in specs.items():
             values[name] = self.declare_parameter(
                 name, float(defaults.get(name, default)), descriptor(text, low, high, read_only=read_only)).value
@@ -148,10 +161,7 @@ class SimNode(Node):
             self._advance()
 
     def _advance(self):
-        for _ in range(self.substeps):
-            self.eccentricity.step(self.step)
-            self.phase.step(self.step)
-            self.model.step(self.step)
+        self.simulation.advance(self.period_ns * 1e-9)
         self.steps += 1
         t_ns = self.steps * self.period_ns
         self._publish(t_ns)
@@ -161,7 +171,7 @@ class SimNode(Node):
 
     def _publish(self, t_ns):
         stamp = time_msg(t_ns)
-        s = self.model.sample()
+        s = self.simulation.sample()
         self.clock_pub.publish(ClockMsg(clock=stamp))
         joints = JointState()
         joints.header.stamp = stamp

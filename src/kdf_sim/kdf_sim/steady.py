@@ -12,7 +12,7 @@ import numpy as np
 from .profile import RPM
 from .validation import InputError
 
-MAX_STEP = 1e-4  # s: the largest step of the fixed-step RK4 (see the README's convergence study)
+MAX_STEP = 2e-4  # s: the largest step of the fixed-step RK4 (convergence study in the README)
 
 
 @dataclass
