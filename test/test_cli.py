@@ -30,27 +30,29 @@ def test_bad_input_gives_one_line_and_exit_2(args, field, ros_domain, tmp_path):
 
 
 def test_run_prints_one_json_summary(ros_domain, tmp_path):
-    result = run_kdf(['run', '--json', '--no-progress', '--ros-args', '-p', 'kdf_sim:duration:=1.5'],
-                     ros_domain, tmp_path)
+    result = run_kdf(['run', '--json', '--no-progress', '--no-baseline', '--out', str(tmp_path / 'out'),
+                      '--ros-args', '-p', 'kdf_sim:duration:=1.5'], ros_domain, tmp_path)
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout)
     assert summary['sim_time_s'] == pytest.approx(1.5)
     assert summary['messages']['joint_states'] == 1501
     assert summary['messages']['actuator_command'] == 1501
     assert summary['main_order'] == 1.5 and len(summary['speed_rpm']) == len(summary['crank_main_order_rpm']) > 5
+    assert summary['control_mode'] == 'lookup' and (tmp_path / 'out' / 'kdf_table.yaml').is_file()
 
 
 def test_run_takes_a_ros_parameter_file_for_every_node(ros_domain, tmp_path):
     params = tmp_path / 'params.yaml'
     params.write_text(
         'kdf_sim:\n  ros__parameters:\n    duration: 0.5\n    publish_rate: 2000.0\n'
-        'kdf_control:\n  ros__parameters:\n    mode: fixed\n    fixed.eccentricity: 0.002\n')
-    result = run_kdf(['run', '--json', '--no-progress', '--ros-args', '--params-file', str(params)],
-                     ros_domain, tmp_path)
+        'kdf_analysis:\n  ros__parameters:\n    orders: [1.5, 4.5]\n    hop_angle: 3.14159\n')
+    result = run_kdf(['run', '--json', '--no-progress', '--no-baseline', '--out', str(tmp_path / 'out'),
+                      '--ros-args', '--params-file', str(params)], ros_domain, tmp_path)
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout)
     assert summary['messages']['joint_states'] == 1001  # 0.5 s at 2 kHz, and the initial sample
-    assert summary['final_eccentricity'] == pytest.approx(0.002, rel=1e-3)
+    # Windows every half revolution at 1000 rpm for 0.5 s: about 8 revolutions, 2 tracks each.
+    assert summary['messages']['order_tracks'] >= 12
 
 
 ISSUE_CONFIG = '''transfer:

@@ -74,3 +74,17 @@ def test_a_gap_longer_than_a_window_restarts_instead_of_bridging():
     assert len(before) == math.floor(angle[-1] / window)
     assert len(after) == math.floor((angle[-1] + 1000.0 - first_start) / window)
     assert all(e.time > 10.0 for e in after)
+
+
+def test_a_rising_trend_does_not_leak_into_the_orders():
+    # A run-up: the tracked signal (a speed) rises by 300 units over the record. Without
+    # trend removal a plain window adds about 2 s / k to order k (s: rise per rad).
+    t = np.arange(0.0, 2.0, 2e-5)
+    angle = 150.0 * t + 20.0 * t ** 2
+    rise = 150.0 * t
+    value = rise + 2.0 * np.cos(1.5 * angle + 0.4) + 0.7 * np.cos(3.0 * angle - 2.0)
+    estimates = OrderTracker([1.5, 3.0], hop_angle=2 * math.pi).feed(t, angle, value)
+    slope = 150.0 / 190.0  # units per rad at the mid speed, for scale: 2 s / k = 1.05 for k = 1.5
+    assert 2 * slope / 1.5 > 0.5
+    for e in estimates[1:]:  # the first window has no predecessor for its trend
+        assert e.amplitudes == pytest.approx([2.0, 0.7], abs=0.02)

@@ -41,10 +41,16 @@ def build_parser():
     parser = Parser(prog='kdf', description='Kinematically driven flywheel: simulation, control and analysis.')
     commands = parser.add_subparsers(dest='command', required=True, parser_class=Parser, metavar='COMMAND')
 
-    run = commands.add_parser('run', help='run the graph (sim, control, analysis) on the built-in scenario',
+    run = commands.add_parser('run', help='the main job: the graph (sim, control, analysis) on a full-load run-up',
                               description='Runs sim, controller and analysis nodes in one process on one executor '
-                                          'until the scenario ends, then prints a summary. ROS arguments '
-                                          '(--ros-args -p NODE:NAME:=VALUE, --params-file FILE) go last.')
+                                          'over the scenario with the KDF scheduled by the controller from the '
+                                          'lookup table, then the same with e = 0, and prints the main-order '
+                                          'reduction. ROS arguments (--ros-args -p NODE:NAME:=VALUE, '
+                                          '--params-file FILE) go last.')
+    run.add_argument('--out', metavar='DIR', default='kdf-out', help='folder for the table and the plot '
+                                                                     '(default kdf-out)')
+    run.add_argument('--table', metavar='FILE.yaml', help='lookup table for the controller (default: built)')
+    run.add_argument('--no-baseline', action='store_true', help='skip the run with e = 0')
     run.add_argument('--config', metavar='FILE',
                      help='YAML file whose run: section gives the scenario (profile, duration)')
     run.add_argument('--json', action='store_true', help='print the summary as one JSON object on stdout')
@@ -134,9 +140,12 @@ def main(argv=None):
 
 
 def command_run(args, ros):
-    from . import graph
+    import numpy as np
+
+    from . import graph, runup
     scenario = graph.scenario_from_config(load_config(args.config)) if args.config else None
-    code, summary = graph.run(['kdf'] + ros, scenario, progress=not args.no_progress)
+    code, summary = runup.main_job(['kdf'] + ros, args.out, scenario, args.table, not args.no_baseline,
+                                   not args.no_progress)
     if code:
         return code
     if args.json:
@@ -147,9 +156,20 @@ def command_run(args, ros):
         for topic, count in summary['messages'].items():
             print(f'  {topic:<20} {count:8d} messages')
         print(f"main order {summary['main_order']:g} of {summary['tracked_signal']}:")
-        for speed, amplitude in zip(summary['speed_rpm'][::max(1, len(summary['speed_rpm']) // 12)],
-                                    summary['crank_main_order_rpm'][::max(1, len(summary['speed_rpm']) // 12)]):
-            print(f'  {speed:7.0f} rpm  {amplitude:8.3f} rpm')
+        stride = max(1, len(summary['speed_rpm']) // 12)
+        baseline = summary.get('baseline')
+        print(f"  {'speed':>9}  {'controlled':>10}" + (f"  {'e = 0':>8}" if baseline else ''))
+        for speed, amplitude in zip(summary['speed_rpm'][::stride], summary['crank_main_order_rpm'][::stride]):
+            line = f'  {speed:5.0f} rpm  {amplitude:6.3f} rpm'
+            if baseline:
+                line += f"  {np.interp(speed, baseline['speed_rpm'], baseline['crank_main_order_rpm']):6.3f} rpm"
+            print(line)
+        if summary.get('reduction_db') is not None:
+            band = summary['compensable_range_rpm']
+            print(f"reduction_db {summary['reduction_db']:.1f} dB over {band[0]:.0f}-{band[1]:.0f} rpm "
+                  f"(main order, controlled against e = 0)")
+        if summary.get('plot'):
+            print(f"plot {summary['plot']}")
     return 0
 
 

@@ -72,18 +72,20 @@ class Monitor(Node):
             self.last_stamp_ns = stamp_ns(msg.clock)
 
 
-def run(args, defaults=None, progress=True):
+def run(args, defaults=None, control=(), progress=True, label='kdf run'):
     """Runs the graph until the sim's scenario ends; returns (exit code, summary dict).
     ``args`` are the process arguments with any ROS arguments, ``defaults`` the sim
-    parameter defaults of the scenario (BUILTIN_SCENARIO if None)."""
+    parameter defaults of the scenario (BUILTIN_SCENARIO if None), ``control`` parameters
+    the controller must take (they win over the command line)."""
     defaults = BUILTIN_SCENARIO if defaults is None else defaults
     started = time.monotonic()
     bar = []
 
     def build():
         sim = SimNode(defaults=defaults)
-        bar.append(Progress('kdf run', sim.duration or math.inf, 's of sim time', enabled=progress))
-        return [sim, ControlNode(), AnalysisNode(), Monitor()]
+        bar.append(Progress(label, sim.duration or math.inf, 's of sim time', enabled=progress))
+        controller = ControlNode(parameter_overrides=list(control)) if control else ControlNode()
+        return [sim, controller, AnalysisNode(), Monitor()]
 
     def finish(nodes, interrupted):
         bar[0].close()
@@ -94,23 +96,26 @@ def run(args, defaults=None, progress=True):
 
 
 def summarise(nodes, wall_time, interrupted):
-    sim, _, analysis, monitor = nodes
+    sim, control, analysis, monitor = nodes
     sim_time = sim.steps * sim.period_ns * 1e-9
     main_order = float(analysis.tracker.orders[0])
-    speed_rpm, amplitude_rpm = [], []
+    speed_rpm, amplitude_rpm, times = [], [], []
     for track in monitor.tracks:
         speed_rpm.append(track.speed / RPM)
         amplitude_rpm.append(track.amplitudes[0] / RPM)
+        times.append(stamp_ns(track.header.stamp) * 1e-9)
     return {
         'interrupted': interrupted,
         'sim_time_s': sim_time,
         'wall_time_s': wall_time,
         'real_time_factor': sim_time / wall_time if wall_time > 0 else math.nan,
         'messages': dict(monitor.counts),
+        'control_mode': control.mode,
         'final_eccentricity': sim.eccentricity.position,
         'final_phase': sim.phase.position,
         'main_order': main_order,
         'tracked_signal': analysis.signal,
+        'track_time_s': times,
         'speed_rpm': speed_rpm,
         'crank_main_order_rpm': amplitude_rpm,
     }

@@ -50,6 +50,7 @@ class OrderTracker:
         """Forgets all samples (after a time jump or a gap)."""
         self._t, self._a, self._x = [], [], []
         self._start = None
+        self._previous = None  # (start, mean) of the last window, for the trend
 
     def feed(self, time, angle, value):
         """Adds samples (scalars or arrays of equal length); returns the estimates of the
@@ -77,7 +78,15 @@ class OrderTracker:
         estimates = []
         t, a, x = (np.array(v) for v in (self._t, self._a, self._x))
         while a[-1] >= self._start + self.window_angle:
-            estimates.append(window_orders(t, a, x, self._start, self._start + self.window_angle, self.orders))
+            end = self._start + self.window_angle
+            mean = window_mean(t, a, x, self._start, end)
+            # The signal's trend (a speed rising in a run-up) from the means of this window and
+            # the last: means are blind to every order, so the estimate is too.
+            trend = 0.0
+            if self._previous is not None and math.isclose(self._start - self._previous[0], self.hop_angle):
+                trend = (mean - self._previous[1]) / self.hop_angle
+            estimates.append(window_orders(t, a, x, self._start, end, self.orders, trend))
+            self._previous = (self._start, mean)
             self._start += self.hop_angle
         # Keep the samples from the last one at or before the next window's start.
         first = max(0, int(np.searchsorted(a, self._start, side='right')) - 1)
@@ -85,19 +94,34 @@ class OrderTracker:
         return estimates
 
 
-def window_orders(t, a, x, start, end, orders):
-    """Order estimate of the samples (``t``, ``a``, ``x``) over the angle window
-    [``start``, ``end``]; the samples must cover the window."""
+def _clip(t, a, x, start, end):
+    """The samples over [start, end] with exact edges: signal and time interpolated there."""
     i0 = int(np.searchsorted(a, start, side='right')) - 1
     i1 = int(np.searchsorted(a, end, side='left'))
     angles = a[i0:i1 + 1].copy()
     values = x[i0:i1 + 1].copy()
     times = t[i0:i1 + 1].copy()
-    # Exact window edges: interpolate the signal (and time) at start and end.
     values[0], values[-1] = np.interp([start, end], angles, values)
     times[0], times[-1] = np.interp([start, end], angles, times)
     angles[0], angles[-1] = start, end
+    return angles, values, times
+
+
+def window_mean(t, a, x, start, end):
+    """Mean over shaft angle of the piecewise-linear signal over [start, end]."""
+    angles, values, _ = _clip(t, a, x, start, end)
+    return float(np.sum(0.5 * (values[1:] + values[:-1]) * np.diff(angles)) / (end - start))
+
+
+def window_orders(t, a, x, start, end, orders, trend=0.0):
+    """Order estimate of the samples (``t``, ``a``, ``x``) over the angle window
+    [``start``, ``end``]; the samples must cover the window. ``trend`` (signal unit per
+    rad) is removed first, as a line through the window centre: a linear rise adds about
+    ``2 trend / k`` to order ``k`` of a plain window."""
+    angles, values, times = _clip(t, a, x, start, end)
     width = end - start
+    centre = 0.5 * (start + end)
+    values = values - trend * (angles - centre)
     h = np.diff(angles)
     used = h > 0
     a0, h = angles[:-1][used], h[used]
@@ -114,11 +138,10 @@ def window_orders(t, a, x, start, end, orders):
     phases = np.angle(coefficients)
     inside = (a >= start) & (a <= end)
     fitted = mean + np.real(coefficients[:, None] * np.exp(1j * orders[:, None] * a[inside])).sum(axis=0)
-    residual = x[inside] - fitted
+    residual = x[inside] - trend * (a[inside] - centre) - fitted
     n = max(int(inside.sum()), 1)
     sigma2 = float(np.mean(residual ** 2)) if inside.any() else math.nan
     amplitude_sd = math.sqrt(2.0 * sigma2 / n)
-    centre = 0.5 * (start + end)
     duration = times[-1] - times[0]
     fluctuation = np.sum(((x0 - mean) ** 2 + (x0 - mean) * slope * h + (slope * h) ** 2 / 3.0) * h) / width
     return OrderEstimate(

@@ -128,3 +128,28 @@ def chain_plot(result, path):
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
+
+
+def runup_plot(summary, path):
+    """Main-order crankshaft speed amplitude over the run-up, with control and with e = 0."""
+    import numpy as np
+    figure, axis = plt.subplots(figsize=(8, 5))
+    settle = summary.get('settle_time_s', 0.0)
+    for run, colour, label in ((summary['baseline'], 'tab:gray', 'e = 0 (plain flywheel)'),
+                               (summary, 'tab:green', 'KDF, e and beta from the lookup table (controller)')):
+        after = np.asarray(run['track_time_s']) >= settle  # the start-up transient left out
+        axis.plot(np.asarray(run['speed_rpm'])[after], np.asarray(run['crank_main_order_rpm'])[after],
+                  color=colour, label=label)
+    band = summary.get('compensable_range_rpm')
+    title = f'run-up at full load: main order {summary["main_order"]:g} of the crankshaft speed'
+    if band:
+        axis.axvspan(band[0], band[1], color='tab:green', alpha=0.08, label='compensable range')
+        title += f'\nreduction {summary["reduction_db"]:.1f} dB over {band[0]:.0f}-{band[1]:.0f} rpm'
+    axis.set_title(title)
+    axis.set_xlabel('crankshaft speed (rpm)')
+    axis.set_ylabel('main-order amplitude (rpm)')
+    axis.grid(True, alpha=0.3)
+    axis.legend()
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
