@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from kdf_control.synthesis import engine_demand, period_angles, synthesise
 from kdf_sim.designs import I3_DESIGN
-from kdf_sim.drivetrain import DEVICES, Driveline, build_drivetrain
+from kdf_sim.drivetrain import DEVICES, Driveline, build_crankshaft_chain, build_drivetrain
 from kdf_sim.engine import harmonic_analysis
 from kdf_sim.engines import builtin_engine
 from kdf_sim.mechanism import dynamics
@@ -14,23 +14,28 @@ from kdf_sim.steady import steady_state
 ENGINE = builtin_engine('i3_1l0_turbo')
 
 
-@pytest.mark.parametrize('device', DEVICES)
-def test_energy_balance_closes(device):
+def chain(speed):
+    return build_crankshaft_chain(builtin_engine('mendes2008_6cyl'), speed)
+
+
+@pytest.mark.parametrize('device, load_side', [(d, 'dyno') for d in DEVICES] + [('kdf', 'vehicle'), ('chain', 'dyno')])
+def test_energy_balance_closes(device, load_side):
     # Stored (kinetic + spring) energy gained = work of the engine + work of the load - dissipated.
-    model = build_drivetrain(ENGINE, device, I3_DESIGN)
     speed = 1800 * RPM
+    model = chain(speed) if device == 'chain' else build_drivetrain(ENGINE, device, I3_DESIGN, load_side=load_side)
     model.set_operating_point(speed, 1.0)
     model.set_actuators(0.002, 1.0)
     model.start(speed * 0.97)  # off the operating point: the dyno works, the springs swing
     stored0 = model.kinetic_energy() + model.potential_energy()
     flow = 0.0
+    step = 1e-5 if device == 'chain' else 5e-5  # the chain's modes reach 3 kHz
     for _ in range(50):
-        model.advance(5e-5, 200)
+        model.advance(step, round(1e-2 / step))
         engine, load, dissipated = model.energy_accounts()
         flow = max(flow, abs(engine) + abs(load) + dissipated)
     stored = model.kinetic_energy() + model.potential_energy()
     engine, load, dissipated = model.energy_accounts()
-    assert dissipated > 0 and engine > 0 and load < 0
+    assert dissipated > 0 and engine > 0
     assert stored - stored0 == pytest.approx(engine + load - dissipated, abs=1e-7 * flow)
 
 

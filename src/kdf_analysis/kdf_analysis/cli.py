@@ -142,8 +142,10 @@ def main(argv=None):
 def command_run(args, ros):
     import numpy as np
 
-    from . import graph, runup
-    scenario = graph.scenario_from_config(load_config(args.config)) if args.config else None
+    from kdf_sim.profile import scenario_from_config
+
+    from . import runup
+    scenario = scenario_from_config(load_config(args.config)) if args.config else None
     code, summary = runup.main_job(['kdf'] + ros, args.out, scenario, args.table, not args.no_baseline,
                                    not args.no_progress)
     if code:

@@ -5,9 +5,7 @@ import time
 
 from kdf_control.control_node import ControlNode
 from kdf_msgs.msg import ActuatorCommand, ActuatorState, DrivetrainTorques, EngineState, OrderTrack
-from kdf_sim.config import check_sections, section
-from kdf_sim.profile import RPM, Profile
-from kdf_sim.validation import finite, in_range
+from kdf_sim.profile import RPM
 from kdf_sim.progress import Progress
 from kdf_sim.rosutil import spin, stamp_ns, use_sim_time
 from kdf_sim.sim_node import SimNode
@@ -26,23 +24,6 @@ BUILTIN_SCENARIO = {
     'duration': 11.0,
 }
 
-
-
-def scenario_from_config(config):
-    """Sim parameter defaults from a config's ``run:`` section: ``profile: {time: [s],
-    speed_rpm: [rpm], load: [0..1]}`` and ``duration`` (s, default: the profile's end)."""
-    check_sections(config, {'run'})
-    run = section(config, 'run', {'profile', 'duration'}, required=('profile',))
-    profile = section(run, 'profile', {'time', 'speed_rpm', 'load'}, ('time', 'speed_rpm', 'load'), 'run')
-    checked = Profile(*(as_list(f'run.profile.{key}', profile[key]) for key in ('time', 'speed_rpm', 'load')))
-    duration = in_range('run.duration', run.get('duration', checked.end_time), 0.0, 1e6, 's', low_open=True)
-    return {'profile.time': checked.time, 'profile.speed_rpm': [w / RPM for w in checked.speed],
-            'profile.load': checked.load, 'duration': duration}
-
-
-def as_list(field, value):
-    values = value if isinstance(value, list) else [value]
-    return [finite(f'{field}[{i}]', v) for i, v in enumerate(values)]
 
 
 TOPICS = {

@@ -177,14 +177,18 @@ class Model:
 
     # Integration.
     def start(self, speed):
-        """All bodies at ``speed``, springs twisted to carry the mean torque (from the engine
-        at the upstream end to the load at the downstream end: a chain)."""
+        """All bodies at ``speed``, each spring twisted to carry the mean torque that flows
+        through it: the mean of the torque tables on the nodes upstream of it (a chain or a
+        tree fed from its upstream end; springs listed from upstream to downstream)."""
         self.y[:] = 0.0
         self.y[self.n:2 * self.n] = speed
-        torque = self.excitation.mean_torque(speed, self.operating_load) if self.excitation else 0.0
+        flowing = np.zeros(self.n)
+        for k in range(self.tt_node.size):
+            flowing[self.tt_node[k]] += float(np.mean(self.tt_tables[k]))
         for s in self.springs:
             if s.downstream >= 0:
-                self.y[s.downstream] = self.y[s.upstream] - s.twist(torque)
+                self.y[s.downstream] = self.y[s.upstream] - s.twist(flowing[s.upstream])
+                flowing[s.downstream] += flowing[s.upstream]
 
     def advance(self, h, steps):
         torsion.integrate(self.y, h, steps, *self._args())

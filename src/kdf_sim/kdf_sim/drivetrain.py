@@ -58,18 +58,29 @@ class Driveline:
     input_shaft_stiffness: float = 5000.0
     input_shaft_damping: float = 2.0
     dyno_bandwidth: float = 1.0
+    # The vehicle reduced to the crankshaft in a middle gear (1200 kg, wheel radius 0.3 m,
+    # overall ratio 5.5): inertia, rolling resistance and aerodynamic drag torque coefficient.
+    vehicle_inertia: float = 3.6
+    road_rolling: float = 7.7
+    road_aero: float = 6.8e-5
 
 
 DEVICES = ('smf', 'dmf', 'kdf')
 
 
-def build_drivetrain(engine, device, design=None, driveline=Driveline()):
+LOADS = ('dyno', 'vehicle')
+
+
+def build_drivetrain(engine, device, design=None, driveline=Driveline(), load_side='dyno'):
     """The drivetrain of ``engine`` with the flywheel ``device`` (smf, dmf or kdf with the
-    ``design``) on a dynamometer that holds the operating speed:
-    crankshaft -> [flywheel device] -> gearbox input -> driveline -> load."""
+    ``design``): crankshaft -> [flywheel device] -> gearbox input -> driveline -> load, the
+    load a dynamometer that holds the operating speed (``dyno``) or the vehicle with its
+    road load (``vehicle``)."""
     from .assembly import Assembly, attach_engine, attach_kdf
     if device not in DEVICES:
         raise InputError('device', f'{device!r} is not one of {", ".join(DEVICES)}')
+    if load_side not in LOADS:
+        raise InputError('load_side', f'{load_side!r} is not one of {", ".join(LOADS)}')
     d = driveline
     a = Assembly()
     if device == 'smf':
@@ -93,10 +104,13 @@ def build_drivetrain(engine, device, design=None, driveline=Driveline()):
         a.spring('input_shaft', upstream, gearbox, d.input_shaft_stiffness, damping=d.input_shaft_damping)
     else:
         a.spring('clutch_damper', upstream, gearbox, d.clutch_stiffness, damping=d.clutch_damping)
-    load = a.node('load', d.load_inertia)
+    load = a.node('load', d.load_inertia if load_side == 'dyno' else d.vehicle_inertia)
     a.spring('driveline', gearbox, load, d.driveline_stiffness, damping=d.driveline_damping)
     attach_engine(a, engine, [crank])
-    a.dyno(load, a.total_inertia(), d.dyno_bandwidth)
+    if load_side == 'dyno':
+        a.dyno(load, a.total_inertia(), d.dyno_bandwidth)
+    else:
+        a.road(load, d.road_rolling, d.road_aero)
     model = a.build()
     model.device = device
     return model

@@ -5,6 +5,7 @@ the same time. Before the first and after the last breakpoint the end values hol
 import bisect
 import math
 
+from .config import check_sections, section
 from .validation import InputError, finite, in_range
 
 RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
@@ -52,3 +53,20 @@ class Profile:
             return values[i]
         w = (t - t0) / (t1 - t0)
         return values[i - 1] + w * (values[i] - values[i - 1])
+
+
+def scenario_from_config(config):
+    """Sim parameter defaults from a config's ``run:`` section: ``profile: {time: [s],
+    speed_rpm: [rpm], load: [0..1]}`` and ``duration`` (s, default: the profile's end)."""
+    check_sections(config, {'run'})
+    run = section(config, 'run', {'profile', 'duration'}, required=('profile',))
+    profile = section(run, 'profile', {'time', 'speed_rpm', 'load'}, ('time', 'speed_rpm', 'load'), 'run')
+    checked = Profile(*(as_list(f'run.profile.{key}', profile[key]) for key in ('time', 'speed_rpm', 'load')))
+    duration = in_range('run.duration', run.get('duration', checked.end_time), 0.0, 1e6, 's', low_open=True)
+    return {'profile.time': checked.time, 'profile.speed_rpm': [w / RPM for w in checked.speed],
+            'profile.load': checked.load, 'duration': duration}
+
+
+def as_list(field, value):
+    values = value if isinstance(value, list) else [value]
+    return [finite(f'{field}[{i}]', v) for i, v in enumerate(values)]

@@ -20,7 +20,8 @@ from .designs import DESIGNS, builtin_design
 from .drivetrain import DEVICES, Driveline
 from .engine import HarmonicTorque
 from .engines import ENGINES, builtin_engine
-from .profile import Profile
+from .config import load_config
+from .profile import Profile, scenario_from_config
 from .simulation import Simulation, actuators
 from .steady import MAX_STEP
 from .rosutil import DOUBLE_ARRAY, OK, WARN, descriptor, diagnostic, node_main, time_msg
@@ -50,7 +51,7 @@ class SimNode(Node):
         self.simulation = Simulation(engine, p['device'], design.with_parameters(eccentricity_max=e_max),
                                      Profile(p['profile.time'], p['profile.speed_rpm'], p['profile.load']),
                                      self.eccentricity, self.phase, p['step_size'],
-                                     Driveline(dyno_bandwidth=p['dyno_bandwidth']))
+                                     Driveline(dyno_bandwidth=p['dyno_bandwidth']), p['load_side'])
         self.period_ns = round(1e9 / p['publish_rate'])
         self.substeps = max(1, math.ceil(self.period_ns * 1e-9 / p['step_size'] - 1e-9))
         self.duration = p['duration']
@@ -99,6 +100,8 @@ class SimNode(Node):
             'engine': ('i3_1l0_turbo', f'Engine: {", ".join(sorted(ENGINES))} or harmonic (torque.*)'),
             'device': ('kdf', f'Flywheel: {", ".join(DEVICES)}'),
             'design': ('', "KDF design (built-in, by engine name); empty = the engine's, else i3_1l0_turbo"),
+            'load_side': ('dyno', 'Load: dyno (holds the profile speed) or vehicle (road load; profile load only)'),
+            'scenario_file': ('', 'YAML file whose run: section (profile, duration) replaces profile.* and duration'),
         }
         for name, (default, text) in strings.items():
             values[name] = self.declare_parameter(name, str(defaults.get(name, default)),
@@ -118,6 +121,8 @@ class SimNode(Node):
             values[name] = list(self.declare_parameter(
                 name, [float(x) for x in defaults.get(name, default)],
                 descriptor(text, read_only=True, kind=DOUBLE_ARRAY)).value)
+        if values['scenario_file']:
+            values.update(scenario_from_config(load_config(values['scenario_file'])))
         if not len(values['torque.orders']) == len(values['torque.amplitudes']) == len(values['torque.phases']):
             raise InputError('torque', 'orders, amplitudes and phases need the same number of entries')
         return values

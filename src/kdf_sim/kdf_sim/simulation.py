@@ -16,10 +16,14 @@ class Simulation:
     ``design``) on a dynamometer that follows ``profile``; actuators move e and beta."""
 
     def __init__(self, engine, device, design, profile, eccentricity, phase, step_size=MAX_STEP,
-                 driveline=Driveline()):
+                 driveline=Driveline(), load_side='dyno'):
         self.engine = engine
         self.profile = profile
-        self.model = build_drivetrain(engine, device, design, driveline)
+        self.model = build_drivetrain(engine, device, design, driveline, load_side)
+        # On a dyno the operating speed is the profile's; in a vehicle it is the crankshaft's
+        # own, smoothed over about a cycle (the pressure model's speed, not its ripple).
+        self.follow_crankshaft = load_side == 'vehicle'
+        self.smoothed_speed = None
         self.device = device
         self.eccentricity = eccentricity  # Actuator
         self.phase = phase  # Actuator
@@ -44,6 +48,12 @@ class Simulation:
         the model in equal RK4 steps of at most ``step_size``."""
         steps = max(1, math.ceil(duration / self.step_size - 1e-9))
         speed, load = self.profile.at(self.time)
+        if self.follow_crankshaft:
+            crank = self.model.y[self.model.n + self.crank]
+            if self.smoothed_speed is None:
+                self.smoothed_speed = crank
+            self.smoothed_speed += (crank - self.smoothed_speed) * min(1.0, duration * crank / (4 * math.pi))
+            speed = max(self.smoothed_speed, 1.0)
         self.model.set_operating_point(speed, load)
         self.eccentricity.step(duration)
         self.phase.step(duration)
