@@ -83,3 +83,22 @@ def test_kdf_with_synthesised_settings_cancels_the_main_order(speed_rpm, load):
     # The paper: at this setting the main order of the crankshaft vibration vanishes.
     assert on.main_order_speed_rpm['crankshaft'] < 0.1 * off.main_order_speed_rpm['crankshaft']
     assert on.main_order_speed_rpm['gearbox_input'] < 0.1 * off.main_order_speed_rpm['gearbox_input']
+
+
+def test_centrifugal_pendulum_oscillates_at_its_tuning_order():
+    # On a rotor spinning at Omega, a pendulum of length r pivoted at R swings at
+    # sqrt(R / r) Omega for small amplitudes (Thomson: centrifugal field instead of gravity).
+    from kdf_sim.assembly import Assembly
+    a = Assembly()
+    rotor = a.node('rotor', 1e6)
+    pendulum = a.pendulum('p', rotor, 0.25, 0.09, 0.04)
+    model = a.build()
+    speed = 200.0
+    model.y[model.n + rotor] = speed
+    model.y[pendulum] = 0.01
+    h = 1e-6
+    samples = model.record(h, 10, 20000)
+    angle = samples[:, pendulum]
+    crossings = np.flatnonzero((angle[:-1] < 0) & (angle[1:] >= 0))
+    period = (crossings[-1] - crossings[0]) * 10 * h / (len(crossings) - 1)
+    assert 2 * np.pi / period == pytest.approx(np.sqrt(0.09 / 0.04) * speed, rel=1e-3)

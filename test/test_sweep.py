@@ -30,7 +30,9 @@ def test_fixed_eccentricity_falls_to_a_near_zero_minimum_and_rises_beyond(fig6):
 
 def test_the_dmf_isolates_the_gearbox_but_not_the_crankshaft(fig6):
     by = {d['device']: d for d in fig6['loads'][0]['devices']}
-    dmf, smf = by['dmf'], by['smf']
+    dmf, smf, cpva = by['dmf'], by['smf'], by['dmf_cpva']
+    # Pendulums tuned to the main order absorb it on the secondary: the gearbox input calms further.
+    assert np.all(np.array(cpva['gearbox_main_order_rpm'])[4:] < 0.3 * np.array(dmf['gearbox_main_order_rpm'])[4:])
     assert np.all(np.array(dmf['gearbox_main_order_rpm']) < 0.25 * np.array(dmf['crank_main_order_rpm']))
     assert np.all(np.array(dmf['crank_main_order_rpm'])[8:] > 0.8 * np.array(smf['crank_main_order_rpm'])[8:])
     assert all(d['converged'] for d in fig6['loads'][0]['devices'])
@@ -44,7 +46,7 @@ def test_sweep_json_contract(tmp_path):
     out = json.loads(result.stdout)
     entry = out['loads'][0]
     assert entry['load'] == 1.0 and entry['full_compensation_speed_rpm'] > 0
-    assert [d['device'] for d in entry['devices']] == ['kdf_fixed', 'kdf_scheduled', 'dmf', 'smf']
+    assert [d['device'] for d in entry['devices']] == ['kdf_fixed', 'kdf_scheduled', 'dmf', 'smf', 'dmf_cpva']
     for d in entry['devices']:
         assert len(d['speed_rpm']) == len(d['crank_main_order_rpm']) == len(d['gearbox_main_order_rpm']) == 5
     assert plot.stat().st_size > 10000

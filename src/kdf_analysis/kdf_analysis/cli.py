@@ -94,7 +94,7 @@ def build_parser():
                     'with eccentricity and phase from the lookup table, the DMF and the single mass flywheel; '
                     'with --engine mendes2008_6cyl --device none, the vibratory torques of its crankshaft.')
     sweep.add_argument('--engine', default='i3_1l0_turbo', help='built-in engine (default i3_1l0_turbo)')
-    sweep.add_argument('--device', action='append', help='kdf_fixed, kdf_scheduled, dmf, smf (repeat; default '
+    sweep.add_argument('--device', action='append', help='kdf_fixed, kdf_scheduled, dmf, smf, dmf_cpva (repeat; default '
                                                           'all), or none (crankshaft check of mendes2008_6cyl)')
     sweep.add_argument('--load', action='append', type=float, help='load 0..1 (repeat; default 1.0 and 0.5)')
     sweep.add_argument('--speed-rpm', nargs=3, type=float, metavar=('START', 'STOP', 'COUNT'),

@@ -86,7 +86,8 @@ def synthesis_plot(phi, demand, fitted, title, path):
 
 LABELS = {'kdf_fixed': ('KDF, fixed e = e_max', 'tab:red', '-'),
           'kdf_scheduled': ('KDF, e and beta from the table', 'tab:green', '-'),
-          'dmf': ('DMF', 'tab:blue', '-'), 'smf': ('single mass flywheel', 'tab:gray', '-')}
+          'dmf': ('DMF', 'tab:blue', '-'), 'smf': ('single mass flywheel', 'tab:gray', '-'),
+          'dmf_cpva': ('DMF with pendulum absorber', 'tab:purple', '-')}
 
 
 def sweep_plot(result, path):
@@ -99,9 +100,9 @@ def sweep_plot(result, path):
             label, colour, style = LABELS[device['device']]
             axis.plot(device['speed_rpm'], device['crank_main_order_rpm'], style, color=colour,
                       label=f'{label}, crankshaft')
-            if device['device'] == 'dmf':
+            if device['device'] in ('dmf', 'dmf_cpva'):
                 axis.plot(device['speed_rpm'], device['gearbox_main_order_rpm'], '--', color=colour,
-                          label='DMF, gearbox input')
+                          label=f'{label}, gearbox input')
         if entry.get('full_compensation_speed_rpm'):
             axis.axvline(entry['full_compensation_speed_rpm'], color='tab:red', alpha=0.3, linestyle=':')
         axis.set_title(f'{result["engine"]}, load {100 * entry["load"]:.0f} %: order {result["order"]:g}')

@@ -1,5 +1,6 @@
 """The paper's Fig. 6: main-order vibration over speed at steady state for the KDF (fixed
-eccentricity and scheduled by the lookup table), the DMF and the single mass flywheel,
+eccentricity and scheduled by the lookup table), the DMF, the single mass flywheel and the
+DMF with centrifugal pendulums on its secondary,
 and the crankshaft check of ``mendes2008_6cyl`` (vibratory shaft torques over speed)."""
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
@@ -15,7 +16,7 @@ from kdf_sim.profile import RPM
 from kdf_sim.steady import steady_state
 from kdf_sim.validation import InputError
 
-DEVICES = ('kdf_fixed', 'kdf_scheduled', 'dmf', 'smf')
+DEVICES = ('kdf_fixed', 'kdf_scheduled', 'dmf', 'smf', 'dmf_cpva')
 CHAIN_STEP = 2e-5  # s: the crankshaft chain's modes reach 3 kHz
 
 

@@ -62,12 +62,16 @@ class Assembly:
         self.springs = []
         self.variable = []  # (node, ratio, offset, values (blend, GRID), slopes (blend, GRID), name)
         self.tables = []  # (node, offset, tables (coefficients, count))
+        self.pendulums = []  # (rotor node, pendulum node, [mass, pivot radius, length, damping])
         self.load = (torsion.LOAD_NONE, 0, np.zeros(4))
         self.excitation = None
         self.kdf = None
 
-    def node(self, name, inertia, damping=0.0):
-        positive(f'{name}.inertia', inertia, 'kg m^2')
+    def node(self, name, inertia, damping=0.0, massless=False):
+        """A degree of freedom; ``massless`` for one whose inertia comes from an element
+        (a pendulum's relative angle)."""
+        if not massless:
+            positive(f'{name}.inertia', inertia, 'kg m^2')
         in_range(f'{name}.damping', damping, 0.0, 1e6)
         self.names.append(name)
         self.inertia.append(float(inertia))
@@ -78,6 +82,18 @@ class Assembly:
         positive(f'{name}.stiffness', stiffness, 'N m/rad')
         self.springs.append(Spring(name, upstream, -1 if downstream is None else downstream, stiffness, **options))
         return self.springs[-1]
+
+    def pendulum(self, name, rotor, mass, radius, length, damping=0.0):
+        """A centrifugal pendulum absorber on ``rotor``: point ``mass`` (kg) on a pendulum of
+        ``length`` (m) pivoted at ``radius`` (m); tuned to the order sqrt(radius / length).
+        Adds the pendulum's relative angle as a degree of freedom."""
+        positive(f'{name}.mass', mass, 'kg')
+        positive(f'{name}.radius', radius, 'm')
+        positive(f'{name}.length', length, 'm')
+        in_range(f'{name}.damping', damping, 0.0, 1e3)
+        node = self.node(name, 0.0, massless=True)
+        self.pendulums.append((rotor, node, [float(mass), float(radius), float(length), float(damping)]))
+        return node
 
     def variable_inertia(self, node, ratio, values, slopes, offset=0.0, name=''):
         """``values`` and ``slopes`` (dJ/du) over 2 pi on GRID points; rows of a 2-d array
@@ -132,6 +148,9 @@ class Model:
         self.tt_offset = np.array([t[1] for t in a.tables])
         self.tt_parts = [t[2] for t in a.tables]
         self.tt_tables = np.zeros((len(a.tables), size))
+        self.pd_rotor = np.array([p[0] for p in a.pendulums], dtype=np.int64)
+        self.pd_dof = np.array([p[1] for p in a.pendulums], dtype=np.int64)
+        self.pd_par = np.array([p[2] for p in a.pendulums]).reshape(len(a.pendulums), 4)
         self.load_mode, self.load_node, self.load_par = a.load[0], a.load[1], a.load[2].copy()
         self.excitation = a.excitation
         self.kdf = a.kdf
@@ -144,7 +163,8 @@ class Model:
     def _args(self):
         return (self.n, self.inertia, self.damping, self.vi_node, self.vi_ratio, self.vi_offset,
                 self.vi_values, self.vi_slopes, self.tt_node, self.tt_offset, self.tt_tables,
-                self.sp_i, self.sp_j, self.sp_par, self.load_mode, self.load_node, self.load_par)
+                self.sp_i, self.sp_j, self.sp_par, self.pd_rotor, self.pd_dof, self.pd_par,
+                self.load_mode, self.load_node, self.load_par)
 
     def blend(self, k, position):
         """Variable inertia ``k`` interpolated linearly in its bank at ``position`` (0 ..
@@ -212,7 +232,12 @@ class Model:
         mass = self.inertia.copy()
         for k in range(self.vi_node.size):
             mass[self.vi_node[k]] += self.variable_inertia(k, y)[0]
-        return 0.5 * float(np.sum(mass * w * w))
+        energy = 0.5 * float(np.sum(mass * w * w))
+        for rotor, v, (m, big, small, _) in zip(self.pd_rotor, self.pd_dof, self.pd_par):
+            wt, wp = w[rotor], w[rotor] + w[v]
+            energy += 0.5 * m * (big * big * wt * wt + small * small * wp * wp
+                                 + 2 * big * small * wt * wp * math.cos(y[v]))
+        return energy
 
     def potential_energy(self, y=None):
         y = self.y if y is None else y

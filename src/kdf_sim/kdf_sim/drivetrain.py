@@ -55,6 +55,13 @@ class Driveline:
     arc_friction: float = 5.0
     arc_slip: float = 0.2
     arc_damping: float = 0.5
+    # Centrifugal pendulums on the DMF secondary (dmf_cpva): 4 x 0.25 kg, pivots at 90 mm,
+    # length 37.5 mm: tuned to order sqrt(90 / 37.5) = 1.55, 3 % above the main order 1.5
+    # (the usual over-tuning against the softening of circular paths).
+    cpva_mass: float = 1.0
+    cpva_radius: float = 0.09
+    cpva_length: float = 0.0375
+    cpva_damping: float = 1e-4
     input_shaft_stiffness: float = 5000.0
     input_shaft_damping: float = 2.0
     dyno_bandwidth: float = 1.0
@@ -65,7 +72,7 @@ class Driveline:
     road_aero: float = 6.8e-5
 
 
-DEVICES = ('smf', 'dmf', 'kdf')
+DEVICES = ('smf', 'dmf', 'kdf', 'dmf_cpva')
 
 
 LOADS = ('dyno', 'vehicle')
@@ -100,7 +107,9 @@ def build_drivetrain(engine, device, design=None, driveline=Driveline(), load_si
                  friction=d.arc_friction, slip=d.arc_slip)
         upstream = secondary
     gearbox = a.node('gearbox_input', d.gearbox_input)
-    if device == 'dmf':
+    if device == 'dmf_cpva':
+        a.pendulum('cpva', secondary, d.cpva_mass, d.cpva_radius, d.cpva_length, d.cpva_damping)
+    if device in ('dmf', 'dmf_cpva'):
         a.spring('input_shaft', upstream, gearbox, d.input_shaft_stiffness, damping=d.input_shaft_damping)
     else:
         a.spring('clutch_damper', upstream, gearbox, d.clutch_stiffness, damping=d.clutch_damping)

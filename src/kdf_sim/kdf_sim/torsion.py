@@ -17,6 +17,11 @@ A model is a ``Plan`` of plain arrays (built by ``kdf_sim.drivetrain``):
 - *springs* between two degrees of freedom (or one and the ground): piecewise-linear
   stiffness with a second stage and an end stop, viscous damping and regularised Coulomb
   friction (the DMF arc spring; a plain shaft has only the first stage and damping);
+- *centrifugal pendulums* on a rotor: a point mass ``m`` on a pendulum of length ``r``
+  pivoted at radius ``R`` on the rotor, with its own relative angle as a degree of freedom
+  (``theta`` the rotor, ``v`` the pendulum): kinetic energy
+  ``m/2 [R^2 thetadot^2 + r^2 (thetadot + vdot)^2 + 2 R r thetadot (thetadot + vdot) cos v]``;
+  the rotor and its pendulums are solved together (the pendulums' rows eliminated);
 - a *load* on one degree of freedom: a dynamometer holding a reference speed (PI with
   feed-forward) or a road load ``a + b qdot^2``.
 
@@ -30,6 +35,8 @@ from numba import njit
 
 # Columns of the spring parameter rows.
 K1, ANGLE1, K2, STOP, K_STOP, DAMPING, FRICTION, SLIP = range(8)
+# Columns of the pendulum parameter rows: mass, pivot radius, length, damping (N m s/rad).
+P_MASS, P_RADIUS, P_LENGTH, P_DAMPING = range(4)
 # Load modes.
 LOAD_NONE, LOAD_DYNO, LOAD_ROAD = 0, 1, 2
 # Extra states after q and qdot.
@@ -108,7 +115,7 @@ def spring_energy(p, delta):
 def derivatives(y, out, n, inertia, damping,
                 vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
                 tt_node, tt_offset, tt_tables,
-                sp_i, sp_j, sp_par,
+                sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par,
                 load_mode, load_node, load_par, mass, torque):
     """Time derivative of the state ``y`` into ``out``. ``load_par``: dyno [reference speed,
     feed-forward torque, gain, integral gain]; road [a, b]. ``mass`` and ``torque`` are
@@ -159,9 +166,31 @@ def derivatives(y, out, n, inertia, damping,
         t = -(load_par[0] + load_par[1] * s * abs(s))
         torque[load_node] += t
         work_load = t * s
+    # Centrifugal pendulums: each pendulum's row (M_tv thetaddot + M_vv vddot = t_v) is solved
+    # for vddot and substituted into its rotor's row (a Schur complement of the mass matrix).
+    count = pd_rotor.shape[0]
+    m_tv = np.empty(count)
+    m_vv = np.empty(count)
+    t_v = np.empty(count)
+    for k in range(count):
+        rotor, v = pd_rotor[k], pd_dof[k]
+        p = pd_par[k]
+        m, big, small = p[P_MASS], p[P_RADIUS], p[P_LENGTH]
+        c = math.cos(q[v])
+        sn = math.sin(q[v])
+        wt, wv = w[rotor], w[v]
+        m_tv[k] = m * (small * small + big * small * c)
+        m_vv[k] = m * small * small
+        t_v[k] = -p[P_DAMPING] * wv - m * big * small * wt * wt * sn
+        dissipated += p[P_DAMPING] * wv * wv
+        mass[rotor] += m * (big * big + small * small + 2 * big * small * c) - m_tv[k] * m_tv[k] / m_vv[k]
+        torque[rotor] += m * big * small * sn * (2 * wt * wv + wv * wv) - m_tv[k] * t_v[k] / m_vv[k]
+        mass[v] = 1.0  # its row is solved below
     for k in range(n):
         out[k] = w[k]
         out[n + k] = torque[k] / mass[k]
+    for k in range(count):
+        out[n + pd_dof[k]] = (t_v[k] - m_tv[k] * out[n + pd_rotor[k]]) / m_vv[k]
     out[2 * n + WORK_TABLES] = work_tables
     out[2 * n + WORK_LOAD] = work_load
     out[2 * n + DISSIPATED] = dissipated
@@ -171,7 +200,7 @@ def derivatives(y, out, n, inertia, damping,
 def integrate(y, h, steps, n, inertia, damping,
               vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
               tt_node, tt_offset, tt_tables,
-              sp_i, sp_j, sp_par, load_mode, load_node, load_par):
+              sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par, load_mode, load_node, load_par):
     """Advances ``y`` in place by ``steps`` RK4 steps of ``h`` seconds."""
     size = y.shape[0]
     k1 = np.empty(size)
@@ -183,22 +212,22 @@ def integrate(y, h, steps, n, inertia, damping,
     torque = np.empty(n)
     for _ in range(steps):
         derivatives(y, k1, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
-                    tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par,
+                    tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par,
                     load_mode, load_node, load_par, mass, torque)
         for m in range(size):
             tmp[m] = y[m] + 0.5 * h * k1[m]
         derivatives(tmp, k2, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
-                    tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par,
+                    tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par,
                     load_mode, load_node, load_par, mass, torque)
         for m in range(size):
             tmp[m] = y[m] + 0.5 * h * k2[m]
         derivatives(tmp, k3, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
-                    tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par,
+                    tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par,
                     load_mode, load_node, load_par, mass, torque)
         for m in range(size):
             tmp[m] = y[m] + h * k3[m]
         derivatives(tmp, k4, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
-                    tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par,
+                    tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par,
                     load_mode, load_node, load_par, mass, torque)
         for m in range(size):
             y[m] += h / 6.0 * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
@@ -208,13 +237,13 @@ def integrate(y, h, steps, n, inertia, damping,
 def record(y, h, every, samples, n, inertia, damping,
            vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
            tt_node, tt_offset, tt_tables,
-           sp_i, sp_j, sp_par, load_mode, load_node, load_par):
+           sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par, load_mode, load_node, load_par):
     """Integrates ``every`` steps per row of ``samples`` and writes the state after each
     row's steps into it."""
     rows = samples.shape[0]
     for r in range(rows):
         integrate(y, h, every, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values,
-                  vi_slopes, tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par,
+                  vi_slopes, tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par,
                   load_mode, load_node, load_par)
         samples[r, :] = y
     return rows
