@@ -110,10 +110,10 @@ def solve_ivp_rtf(sim_seconds):
 
 
 def bench_sweep(quick):
-    from kdf_analysis.sweep import rpm_grid, sweep
+    from kdf_analysis.sweep import DEVICES, rpm_grid, sweep
     speeds = rpm_grid(800, 4000, 9 if quick else 35)
     seconds = _best(lambda: sweep('i3_1l0_turbo', speeds, [1.0, 0.5]), 1)
-    return [{'name': f'Fig. 6 sweep {len(speeds)} speeds x 4 devices x 2 loads (with its table)',
+    return [{'name': f'Fig. 6 sweep {len(speeds)} speeds x {len(DEVICES)} devices x 2 loads (with its table)',
              'figure': seconds, 'unit': 's', 'target': '< 20 (35 speeds)'}]
 
 
