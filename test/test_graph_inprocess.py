@@ -106,7 +106,7 @@ def test_a_bad_command_is_rejected_and_the_sim_keeps_running(graph, ros_context)
     publisher.publish(ActuatorCommand(mode=ActuatorCommand.MODE_FIXED, eccentricity=math.nan))
     publisher.publish(ActuatorCommand(mode=ActuatorCommand.MODE_FIXED, eccentricity=1.0))
     assert spin_until(executor, lambda: sim.rejected_commands >= 2, timeout=10)
-    assert sim.eccentricity.command in (before, 0.002)
+    assert math.isfinite(sim.eccentricity.command) and before <= sim.eccentricity.command <= 0.002
     assert spin_until(executor, lambda: any('rejected' in s.message for d in probe.messages['/diagnostics']
                                             for s in d.status), timeout=10)
     assert spin_until(executor, lambda: sim.finished, timeout=60)

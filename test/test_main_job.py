@@ -7,7 +7,7 @@ from harness import run_kdf
 
 def test_run_up_with_control_is_at_least_20_db_below_e_0(ros_domain, tmp_path):
     config = tmp_path / 'runup.yaml'
-    config.write_text('run:\n  profile: {time: [0.0, 0.5, 4.5], speed_rpm: [1800, 1800, 3600], '
+    config.write_text('run:\n  profile: {time: [0.0, 1.0, 5.0], speed_rpm: [1800, 1800, 3600], '
                       'load: [1.0, 1.0, 1.0]}\n')
     out = tmp_path / 'out'
     result = run_kdf(['run', '--config', str(config), '--json', '--out', str(out)], ros_domain, tmp_path)

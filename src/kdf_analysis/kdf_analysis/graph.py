@@ -91,7 +91,7 @@ def summarise(nodes, wall_time, interrupted):
         'wall_time_s': wall_time,
         'real_time_factor': sim_time / wall_time if wall_time > 0 else math.nan,
         'messages': dict(monitor.counts),
-        'control_mode': control.mode,
+        'control_mode': control.params['mode'],
         'final_eccentricity': sim.eccentricity.position,
         'final_phase': sim.phase.position,
         'main_order': main_order,

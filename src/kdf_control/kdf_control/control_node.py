@@ -1,97 +1,200 @@
 """Controller node: answers each engine-state sample (or every ``command_period`` of sim
 time) with an actuator command for eccentricity and phase: zero (off), fixed values, or
-looked up in the table over speed and load (``kdf_control.lookup``)."""
+looked up in the table over speed and load (``kdf_control.lookup``), shaped by saturation,
+dead band and rate limits (``kdf_control.shaping``). A watchdog ramps the command to e = 0
+(the mechanism then is a plain flywheel) while the engine state is stale or invalid, and
+resumes when it returns."""
 import math
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from kdf_msgs.msg import ActuatorCommand, EngineState
 from kdf_sim.profile import RPM
+from kdf_sim.rosutil import (DOUBLE_ARRAY, ERROR, OK, WARN, descriptor, diagnostic, node_main, stamp_ns,
+                             use_sim_time)
 from kdf_sim.validation import InputError
-from kdf_sim.rosutil import OK, WARN, descriptor, diagnostic, node_main, stamp_ns, use_sim_time
 from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from .lookup import Lookup
+from .shaping import CommandShaper
 
 MODES = {'off': ActuatorCommand.MODE_OFF, 'fixed': ActuatorCommand.MODE_FIXED,
          'lookup': ActuatorCommand.MODE_LOOKUP}
+WATCHDOG_PERIOD = 0.01  # s of wall time between watchdog checks
+SHAPER_PARAMETERS = {'limits.eccentricity_max': 'eccentricity_max', 'limits.eccentricity_rate': 'eccentricity_rate',
+                     'limits.phase_rate': 'phase_rate', 'dead_band.eccentricity': 'dead_band_eccentricity',
+                     'dead_band.phase': 'dead_band_phase', 'watchdog.fallback_rate': 'fallback_rate'}
 
 
 class ControlNode(Node):
     def __init__(self, **kwargs):
         super().__init__('kdf_control', **kwargs)
         use_sim_time(self)
-        self.mode = self.declare_parameter(
-            'mode', 'off', descriptor('Command source: off (e = 0), fixed (fixed.eccentricity, fixed.phase) '
-                                      'or lookup (the table in table_file)')).value
-        table_file = self.declare_parameter(
-            'table_file', '', descriptor('Lookup table written by kdf table (YAML); needed by mode lookup',
-                                         read_only=True)).value
-        self.lookup = Lookup.from_file(table_file) if table_file else None
-        self.fixed_eccentricity = self.declare_parameter(
-            'fixed.eccentricity', 0.0, descriptor('Eccentricity in fixed mode (m)', 0.0, 1.0)).value
-        self.fixed_phase = self.declare_parameter(
-            'fixed.phase', 0.0, descriptor('Phase in fixed mode (rad)', -math.pi, math.pi)).value
-        self.command_period = self.declare_parameter(
-            'command_period', 0.0,
-            descriptor('Sim time between commands (s); 0 = answer every engine_state sample', 0.0, 10.0)).value
-        if self.mode not in MODES:
-            raise InputError('mode', f'{self.mode!r} is not one of {sorted(MODES)}')
-        if self.mode == 'lookup' and self.lookup is None:
-            raise InputError('mode', 'lookup needs a table: set table_file')
+        self.params = {}
+        self._declare_parameters()
+        self.lookup = self._load_table()
+        if self.params['mode'] not in MODES:
+            raise InputError('mode', f'{self.params["mode"]!r} is not one of {sorted(MODES)}')
+        if self.params['mode'] == 'lookup' and self.lookup is None:
+            raise InputError('mode', 'lookup needs a table: set table_file or the table.* parameters')
+        self.shaper = self._shaper(self.params)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.last_input_ns = None  # sim stamp of the last valid engine state
+        self.last_input_wall = None
         self.last_command_ns = None
+        self.last_tick_ns = None
+        self.last_tick_wall = time.monotonic()
+        self.stale = False
         self.rejected_inputs = 0
         self.command_pub = self.create_publisher(ActuatorCommand, 'actuator_command', 100)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(EngineState, 'engine_state', self._on_engine_state, 100)
+        self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    # Parameters.
+    def _declare_parameters(self):
+        specs = {
+            'mode': ('off', 'Command source: off (e = 0), fixed (fixed.*) or lookup (the table)', None, None),
+            'fixed.eccentricity': (0.0, 'Eccentricity in fixed mode (m)', 0.0, 1.0),
+            'fixed.phase': (0.0, 'Phase in fixed mode (rad)', -math.pi, math.pi),
+            'command_period': (0.0, 'Sim time between commands (s); 0 = answer every engine_state', 0.0, 10.0),
+            'limits.eccentricity_max': (0.003, 'Travel of the eccentricity actuator (m): commands saturate here',
+                                        1e-6, 1.0),
+            'limits.eccentricity_rate': (0.01, 'Largest rate of the commanded eccentricity (m/s)', 1e-9, 100.0),
+            'limits.phase_rate': (2.0, 'Largest rate of the commanded phase (rad/s)', 1e-9, 1000.0),
+            'dead_band.eccentricity': (2e-5, 'Changes of the target below this are not commanded (m)', 0.0, 0.01),
+            'dead_band.phase': (0.005, 'Changes of the target phase below this are not commanded (rad)', 0.0, 1.0),
+            'watchdog.timeout': (0.05, 'Sim time without a valid engine_state after which the command falls '
+                                       'back to e = 0 (s)', 1e-4, 60.0),
+            'watchdog.wall_timeout': (1.0, 'The same in wall time, for a sim or clock that stopped (s)', 0.01, 600.0),
+            'watchdog.fallback_rate': (0.02, 'Rate of the fall-back ramp to e = 0 (m/s)', 1e-9, 100.0),
+        }
+        for name, (default, text, low, high) in specs.items():
+            self.params[name] = self.declare_parameter(name, default, descriptor(text, low, high)).value
+        self.params['table_file'] = self.declare_parameter(
+            'table_file', '', descriptor('Lookup table written by kdf table (YAML)', read_only=True)).value
+        arrays = {
+            'table.speed_rpm': 'Table speed axis (rpm), increasing',
+            'table.load': 'Table load axis (0..1), increasing',
+            'table.eccentricity': 'Table eccentricity (m), row-major: one row per speed',
+            'table.phase': 'Table phase (rad), row-major: one row per speed',
+        }
+        for name, text in arrays.items():
+            self.params[name] = list(self.declare_parameter(
+                name, [0.0], descriptor(text, read_only=True, kind=DOUBLE_ARRAY)).value)
+        for name, (default, text) in {'table.eccentricity_max': (0.0, 'Table e_max (m)'),
+                                      'table.phase_period': (2 * math.pi, 'Period of equivalent phases (rad)')}.items():
+            self.params[name] = self.declare_parameter(name, default, descriptor(text, read_only=True)).value
+
+    def _load_table(self):
+        p = self.params
+        if p['table_file']:
+            return Lookup.from_file(p['table_file'])
+        if len(p['table.speed_rpm']) > 1:
+            return Lookup.from_flat(p['table.speed_rpm'], p['table.load'], p['table.eccentricity'], p['table.phase'],
+                                    p['table.eccentricity_max'], p['table.phase_period'])
+        return None
+
+    def _shaper(self, params):
+        shaper = CommandShaper(phase_period=self.lookup.phase_period if self.lookup else 2 * math.pi,
+                               **{key: params[name] for name, key in SHAPER_PARAMETERS.items()})
+        old = getattr(self, 'shaper', None)
+        if old is not None:
+            shaper.eccentricity = min(old.eccentricity, shaper.eccentricity_max)
+            shaper.phase = old.phase
+        return shaper
 
     def _on_set_parameters(self, parameters):
+        changed = dict(self.params)
         for parameter in parameters:
-            if parameter.name == 'mode' and parameter.value not in MODES:
-                return SetParametersResult(successful=False,
-                                           reason=f'mode: {parameter.value!r} is not one of {sorted(MODES)}')
-            if parameter.name == 'mode' and parameter.value == 'lookup' and self.lookup is None:
-                return SetParametersResult(successful=False, reason='mode: lookup needs a table (table_file)')
-        for parameter in parameters:
-            if parameter.name == 'mode':
-                self.mode = parameter.value
-            elif parameter.name == 'fixed.eccentricity':
-                self.fixed_eccentricity = parameter.value
-            elif parameter.name == 'fixed.phase':
-                self.fixed_phase = parameter.value
-            elif parameter.name == 'command_period':
-                self.command_period = parameter.value
+            changed[parameter.name] = parameter.value
+        if changed['mode'] not in MODES:
+            return SetParametersResult(successful=False,
+                                       reason=f'mode: {changed["mode"]!r} is not one of {sorted(MODES)}')
+        if changed['mode'] == 'lookup' and self.lookup is None:
+            return SetParametersResult(successful=False, reason='mode: lookup needs a table (table_file or table.*)')
+        try:
+            shaper = self._shaper(changed)
+        except InputError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        self.params = changed
+        self.shaper = shaper
         return SetParametersResult(successful=True)
 
+    # Inputs and commands.
     def _on_engine_state(self, msg):
         t_ns = stamp_ns(msg.header.stamp)
-        if not all(math.isfinite(x) for x in (msg.speed, msg.load)):
+        problem = None
+        if not (math.isfinite(msg.speed) and math.isfinite(msg.load)):
+            problem = f'engine_state rejected: speed {msg.speed!r} rad/s and load {msg.load!r} must be finite'
+        elif not (0.0 <= msg.speed <= 20000 * RPM and -1e-9 <= msg.load <= 1.0 + 1e-9):
+            problem = (f'engine_state rejected: speed {msg.speed:g} rad/s must be in [0, {20000 * RPM:.0f}] '
+                       f'and load {msg.load:g} in [0, 1]')
+        if problem:
             self.rejected_inputs += 1
-            self.diagnostics_pub.publish(diagnostic(
-                self, WARN, f'engine_state rejected: speed {msg.speed!r} rad/s, load {msg.load!r} must be finite',
-                {'rejected_inputs': self.rejected_inputs}, stamp=msg.header.stamp))
+            self._report(ERROR, problem, msg.header.stamp)
             return
-        if self.last_command_ns is not None and t_ns < self.last_command_ns:
+        if self.last_input_ns is not None and t_ns < self.last_input_ns:
             self.last_command_ns = None  # sim time jumped back: the sim restarted
-        if self.last_command_ns is not None and t_ns - self.last_command_ns < self.command_period * 1e9:
+        self.last_input_ns = t_ns
+        self.last_input_wall = time.monotonic()
+        if self.stale:
+            self.stale = False
+            self._report(OK, f'engine_state back: mode {self.params["mode"]} resumed', msg.header.stamp)
+        if self.last_command_ns is not None and t_ns - self.last_command_ns < self.params['command_period'] * 1e9:
             return
+        dt = (t_ns - self.last_command_ns) * 1e-9 if self.last_command_ns is not None else 0.0
         self.last_command_ns = t_ns
-        command = ActuatorCommand(mode=MODES[self.mode])
-        if self.mode == 'fixed':
-            command.eccentricity = command.eccentricity_target = self.fixed_eccentricity
-            command.phase = command.phase_target = self.fixed_phase
-        elif self.mode == 'lookup':
-            e, phase = self.lookup.at(msg.speed / RPM, msg.load)
-            command.eccentricity = command.eccentricity_target = e
-            command.phase = command.phase_target = phase
+        mode = self.params['mode']
+        if mode == 'fixed':
+            target = (self.params['fixed.eccentricity'], self.params['fixed.phase'])
+        elif mode == 'lookup':
+            target = self.lookup.at(msg.speed / RPM, msg.load)
+        else:
+            target = (0.0, self.shaper.phase)
+        e, phase = self.shaper.update(dt, *target)
+        self._publish(MODES[mode], e, phase, target, msg.header.stamp)
+        if t_ns % 1_000_000_000 < max(1, round(dt * 1e9)):
+            self._report(OK, f'mode {mode}', msg.header.stamp)
+
+    def _watchdog(self):
+        """Falls back to e = 0 while the engine state is stale (in sim time, or in wall time
+        when the clock has stopped too); the ramp advances with sim time, else wall time."""
+        now_ns = self.get_clock().now().nanoseconds
+        wall = time.monotonic()
+        sim_dt = (now_ns - self.last_tick_ns) * 1e-9 if self.last_tick_ns is not None else 0.0
+        wall_dt = wall - self.last_tick_wall
+        self.last_tick_ns, self.last_tick_wall = now_ns, wall
+        if self.last_input_ns is None:
+            return  # nothing to answer yet
+        stale_sim = now_ns - self.last_input_ns > self.params['watchdog.timeout'] * 1e9
+        stale_wall = wall - self.last_input_wall > self.params['watchdog.wall_timeout']
+        if not (stale_sim or stale_wall):
+            return
+        if not self.stale:
+            self.stale = True
+            self.last_command_ns = None
+            self._report(WARN, 'engine_state stale: falling back to e = 0', None)
+        e, phase = self.shaper.fall_back(sim_dt if sim_dt > 0 else wall_dt)
+        self._publish(ActuatorCommand.MODE_FALLBACK, e, phase, (0.0, phase), None)
+
+    def _publish(self, mode, e, phase, target, input_stamp):
+        command = ActuatorCommand(mode=mode, eccentricity=e, phase=phase, eccentricity_target=float(target[0]),
+                                  phase_target=float(target[1]))
         command.header.stamp = self.get_clock().now().to_msg()
-        command.input_stamp = msg.header.stamp
+        if input_stamp is not None:
+            command.input_stamp = input_stamp
         self.command_pub.publish(command)
-        if t_ns % 1_000_000_000 < 1_000_000:
-            self.diagnostics_pub.publish(diagnostic(self, OK, f'mode {self.mode}',
-                                                    {'rejected_inputs': self.rejected_inputs},
-                                                    stamp=msg.header.stamp))
+
+    def _report(self, level, message, stamp):
+        self.diagnostics_pub.publish(diagnostic(
+            self, level, message, {'mode': self.params['mode'], 'stale': self.stale,
+                                   'rejected_inputs': self.rejected_inputs,
+                                   'eccentricity_m': f'{self.shaper.eccentricity:.6g}',
+                                   'phase_rad': f'{self.shaper.phase:.6g}'},
+            stamp=stamp if stamp is not None else self.get_clock().now().to_msg()))
 
 
 def main(args=None):

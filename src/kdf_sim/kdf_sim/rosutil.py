@@ -19,6 +19,7 @@ from .validation import InputError
 
 OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
+ERROR = DiagnosticStatus.ERROR
 
 
 def time_msg(nanoseconds):
