@@ -2,12 +2,10 @@
 eccentricity and scheduled by the lookup table), the DMF, the single mass flywheel and the
 DMF with centrifugal pendulums on its secondary,
 and the crankshaft check of ``mendes2008_6cyl`` (vibratory shaft torques over speed)."""
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
-
 import numpy as np
 from kdf_control.lookup import Lookup
 from kdf_control.table import build_table
+from kdf_sim.batch import run_jobs
 from kdf_sim.designs import builtin_design
 from kdf_sim.drivetrain import build_crankshaft_chain, build_drivetrain
 from kdf_sim.engines import builtin_engine
@@ -80,7 +78,7 @@ def sweep(engine_name, speeds, loads, devices=DEVICES, workers=2, progress=None,
         lookup = Lookup.from_table(build_table(design, np.linspace(speeds[0], speeds[-1], 30),
                                                np.linspace(0.0, 1.0, 11), workers=workers))
     jobs = [(engine_name, design, lookup, device, float(load), list(speeds)) for load in loads for device in devices]
-    rows = _run(_device_row, jobs, workers, progress)
+    rows = run_jobs(_device_row, jobs, workers, progress)
     result = {'engine': engine_name, 'order': builtin_engine(engine_name).main_order, 'loads': []}
     for load in loads:
         mine = [r for (job, r) in zip(jobs, rows) if job[4] == float(load)]
@@ -105,7 +103,7 @@ def chain_sweep(engine_name, speeds, load, workers=2, progress=None):
     """``kdf sweep --device none``: vibratory torque of every shaft of the crankshaft chain."""
     if engine_name != 'mendes2008_6cyl':
         raise InputError('engine', f'--device none is the crankshaft check of mendes2008_6cyl, not {engine_name}')
-    points = _run(_chain_point, [(engine_name, float(n), float(load)) for n in speeds], workers, progress)
+    points = run_jobs(_chain_point, [(engine_name, float(n), float(load)) for n in speeds], workers, progress)
     names = list(points[0][0])
     frequencies, _ = linear_modes(build_crankshaft_chain(builtin_engine(engine_name), 1000 * RPM))
     return {
@@ -116,24 +114,6 @@ def chain_sweep(engine_name, speeds, load, workers=2, progress=None):
         'converged': all(p[2] for p in points),
         'eigenfrequencies_hz': frequencies.tolist(),
     }
-
-
-def _run(function, jobs, workers, progress):
-    results = [None] * len(jobs)
-    if workers > 1 and len(jobs) > 1:
-        from concurrent.futures import as_completed
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context('fork')) as pool:
-            futures = {pool.submit(function, job): i for i, job in enumerate(jobs)}
-            for done, future in enumerate(as_completed(futures), start=1):
-                results[futures[future]] = future.result()
-                if progress:
-                    progress(done, len(jobs))
-    else:
-        for i, job in enumerate(jobs):
-            results[i] = function(job)
-            if progress:
-                progress(i + 1, len(jobs))
-    return results
 
 
 def rpm_grid(start, stop, count):

@@ -9,12 +9,11 @@ with one row per speed and one column per load (``grid[i][j]`` at ``speed_rpm[i]
 ``load[j]``). ``phase_period`` (rad, ``2 pi / i``) is the period in which phases are
 equivalent: interpolate them on that circle."""
 import math
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 
 import numpy as np
 import yaml
+from kdf_sim.batch import run_jobs
 from kdf_sim.designs import Design
 from kdf_sim.engines import builtin_engine
 from kdf_sim.mechanism import Geometry, Masses
@@ -95,20 +94,7 @@ def build_table(design, speeds_rpm, loads, points=360, workers=2, progress=None)
     loads = _axis('load', loads, 0.0, 1.0)
     builtin_engine(design.engine)  # a bad engine name fails here, in one line
     jobs = [(design, float(n), loads.tolist(), points) for n in speeds_rpm]
-    rows = [None] * len(jobs)
-    if workers > 1:
-        context = multiprocessing.get_context('fork')
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            futures = {pool.submit(_worker_row, job): i for i, job in enumerate(jobs)}
-            for done, future in enumerate(as_completed(futures), start=1):
-                rows[futures[future]] = future.result()
-                if progress:
-                    progress(done, len(jobs))
-    else:
-        for i, job in enumerate(jobs):
-            rows[i] = _worker_row(job)
-            if progress:
-                progress(i + 1, len(jobs))
+    rows = run_jobs(_worker_row, jobs, workers, progress)
     grid = np.array(rows, dtype=object)
     return LookupTable(engine=design.engine, design=design, speed_rpm=speeds_rpm, load=loads,
                        eccentricity=grid[:, :, 0].astype(float), phase=grid[:, :, 1].astype(float),

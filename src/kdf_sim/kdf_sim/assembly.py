@@ -222,7 +222,9 @@ class Model:
 
     def derivatives(self, y=None):
         out = np.empty(self.y.size)
-        torsion.derivatives(self.y if y is None else y, out, *self._args(), np.empty(self.n), np.empty(self.n))
+        count = self.pd_rotor.size
+        torsion.derivatives(self.y if y is None else y, out, *self._args(), np.empty(self.n), np.empty(self.n),
+                            np.empty(count), np.empty(count), np.empty(count))
         return out
 
     # Energy.

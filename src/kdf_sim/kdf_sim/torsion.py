@@ -44,17 +44,23 @@ DYNO, WORK_TABLES, WORK_LOAD, DISSIPATED = range(4)
 EXTRA = 4
 
 
-@njit(cache=True, error_model='numpy', fastmath=True)
-def hermite(values, slopes, u, period):
-    """Periodic cubic Hermite interpolation on a uniform grid: (value, d value / du)."""
-    count = values.shape[0]
+@njit(cache=True, error_model='numpy', fastmath=True, inline='always')
+def cell(u, period, count):
+    """The cell of ``u`` on a periodic uniform grid of ``count`` points over ``period``:
+    (index, next index, position 0..1 in the cell, cell width)."""
     h = period / count
     s = (u % period) / h
     i = int(s)
     if i >= count:
         i = count - 1
-    t = s - i
     j = i + 1 if i + 1 < count else 0
+    return i, j, s - i, h
+
+
+@njit(cache=True, error_model='numpy', fastmath=True, inline='always')
+def hermite(values, slopes, u, period):
+    """Periodic cubic Hermite interpolation on a uniform grid: (value, d value / du)."""
+    i, j, t, h = cell(u, period, values.shape[0])
     y0, y1 = values[i], values[j]
     d0, d1 = slopes[i] * h, slopes[j] * h
     t2 = t * t
@@ -64,21 +70,14 @@ def hermite(values, slopes, u, period):
     return y, dy / h
 
 
-@njit(cache=True, error_model='numpy', fastmath=True)
+@njit(cache=True, error_model='numpy', fastmath=True, inline='always')
 def linear(values, u, period):
     """Periodic linear interpolation on a uniform grid."""
-    count = values.shape[0]
-    h = period / count
-    s = (u % period) / h
-    i = int(s)
-    if i >= count:
-        i = count - 1
-    t = s - i
-    j = i + 1 if i + 1 < count else 0
+    i, j, t, _ = cell(u, period, values.shape[0])
     return values[i] + t * (values[j] - values[i])
 
 
-@njit(cache=True, error_model='numpy', fastmath=True)
+@njit(cache=True, error_model='numpy', fastmath=True, inline='always')
 def spring_torque(p, delta, rate):
     """Elastic torque of a spring row ``p`` at the relative angle ``delta`` and its
     dissipative torque at the relative speed ``rate`` (both act against ``delta``)."""
@@ -111,15 +110,15 @@ def spring_energy(p, delta):
     return energy
 
 
-@njit(cache=True, error_model='numpy', fastmath=True)
+@njit(cache=True, error_model='numpy', fastmath=True, inline='always')
 def derivatives(y, out, n, inertia, damping,
                 vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
                 tt_node, tt_offset, tt_tables,
                 sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par,
-                load_mode, load_node, load_par, mass, torque):
+                load_mode, load_node, load_par, mass, torque, m_tv, m_vv, t_v):
     """Time derivative of the state ``y`` into ``out``. ``load_par``: dyno [reference speed,
     feed-forward torque, gain, integral gain]; road [a, b]. ``mass`` and ``torque`` are
-    scratch arrays of length n."""
+    scratch arrays of length n, ``m_tv``, ``m_vv``, ``t_v`` of the number of pendulums."""
     q = y[:n]
     w = y[n:2 * n]
     dissipated = 0.0
@@ -169,9 +168,6 @@ def derivatives(y, out, n, inertia, damping,
     # Centrifugal pendulums: each pendulum's row (M_tv thetaddot + M_vv vddot = t_v) is solved
     # for vddot and substituted into its rotor's row (a Schur complement of the mass matrix).
     count = pd_rotor.shape[0]
-    m_tv = np.empty(count)
-    m_vv = np.empty(count)
-    t_v = np.empty(count)
     for k in range(count):
         rotor, v = pd_rotor[k], pd_dof[k]
         p = pd_par[k]
@@ -210,25 +206,28 @@ def integrate(y, h, steps, n, inertia, damping,
     tmp = np.empty(size)
     mass = np.empty(n)
     torque = np.empty(n)
+    m_tv = np.empty(pd_rotor.shape[0])
+    m_vv = np.empty(pd_rotor.shape[0])
+    t_v = np.empty(pd_rotor.shape[0])
     for _ in range(steps):
         derivatives(y, k1, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
                     tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par,
-                    load_mode, load_node, load_par, mass, torque)
+                    load_mode, load_node, load_par, mass, torque, m_tv, m_vv, t_v)
         for m in range(size):
             tmp[m] = y[m] + 0.5 * h * k1[m]
         derivatives(tmp, k2, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
                     tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par,
-                    load_mode, load_node, load_par, mass, torque)
+                    load_mode, load_node, load_par, mass, torque, m_tv, m_vv, t_v)
         for m in range(size):
             tmp[m] = y[m] + 0.5 * h * k2[m]
         derivatives(tmp, k3, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
                     tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par,
-                    load_mode, load_node, load_par, mass, torque)
+                    load_mode, load_node, load_par, mass, torque, m_tv, m_vv, t_v)
         for m in range(size):
             tmp[m] = y[m] + h * k3[m]
         derivatives(tmp, k4, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
                     tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par,
-                    load_mode, load_node, load_par, mass, torque)
+                    load_mode, load_node, load_par, mass, torque, m_tv, m_vv, t_v)
         for m in range(size):
             y[m] += h / 6.0 * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
 
