@@ -39,8 +39,10 @@ def test_three_processes_exchange_every_topic(ros_context, ros_domain, tmp_path)
             return all(listener.messages[t] for t in TOPICS)
         assert spin_until(executor, all_topics, timeout=60), \
             {t: len(m) for t, m in listener.messages.items()}
-        command = listener.messages['actuator_command'][-1]
-        assert command.mode == ActuatorCommand.MODE_FIXED and command.eccentricity == pytest.approx(0.0025)
+        # The command ramps at the controller's rate limit to the fixed value.
+        assert spin_until(executor, lambda: listener.messages['actuator_command'][-1].eccentricity
+                          == pytest.approx(0.0025), timeout=30)
+        assert listener.messages['actuator_command'][-1].mode == ActuatorCommand.MODE_FIXED
         assert spin_until(executor, lambda: listener.messages['actuator_state'][-1].eccentricity
                           == pytest.approx(0.0025, rel=1e-3), timeout=30)
         stamps = [m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec for m in listener.messages['joint_states']]
