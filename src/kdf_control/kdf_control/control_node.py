@@ -3,12 +3,13 @@ time) with an actuator command for eccentricity and phase: zero (off), fixed val
 looked up in the table over speed and load (``kdf_control.lookup``), shaped by saturation,
 dead band and rate limits (``kdf_control.shaping``). A watchdog ramps the command to e = 0
 (the mechanism then is a plain flywheel) while the engine state is stale or invalid, and
-resumes when it returns."""
+resumes when it returns. An optional adaptive trim (``kdf_control.trim``, off by default)
+corrects the table's values from the live order tracks of the crankshaft speed."""
 import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from kdf_msgs.msg import ActuatorCommand, EngineState
+from kdf_msgs.msg import ActuatorCommand, EngineState, OrderTrack
 from kdf_sim.profile import RPM
 from kdf_sim.rosutil import (DOUBLE_ARRAY, ERROR, OK, WARN, descriptor, diagnostic, node_main, stamp_ns,
                              use_sim_time)
@@ -19,6 +20,8 @@ from rclpy.node import Node
 
 from .lookup import Lookup
 from .shaping import CommandShaper
+from .table import read_design
+from .trim import Trim
 
 MODES = {'off': ActuatorCommand.MODE_OFF, 'fixed': ActuatorCommand.MODE_FIXED,
          'lookup': ActuatorCommand.MODE_LOOKUP}
@@ -39,7 +42,12 @@ class ControlNode(Node):
             raise InputError('mode', f'{self.params["mode"]!r} is not one of {sorted(MODES)}')
         if self.params['mode'] == 'lookup' and self.lookup is None:
             raise InputError('mode', 'lookup needs a table: set table_file or the table.* parameters')
+        self.design = read_design(self.params['table_file']) if self.params['table_file'] else None
         self.shaper = self._shaper(self.params)
+        self.trim = self._trim(self.params)
+        if self.params['trim.enabled'] and self.trim is None:
+            raise InputError('trim.enabled', 'needs a table_file that records its design (kdf table writes one)')
+        self.last_load = 0.0
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.last_input_ns = None  # sim stamp of the last valid engine state
         self.last_input_wall = None
@@ -51,6 +59,7 @@ class ControlNode(Node):
         self.command_pub = self.create_publisher(ActuatorCommand, 'actuator_command', 100)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(EngineState, 'engine_state', self._on_engine_state, 100)
+        self.create_subscription(OrderTrack, 'order_tracks', self._on_order_track, 100)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # Parameters.
@@ -70,9 +79,19 @@ class ControlNode(Node):
                                        'back to e = 0 (s)', 1e-4, 60.0),
             'watchdog.wall_timeout': (1.0, 'The same in wall time, for a sim or clock that stopped (s)', 0.01, 600.0),
             'watchdog.fallback_rate': (0.02, 'Rate of the fall-back ramp to e = 0 (m/s)', 1e-9, 100.0),
+            'trim.inertia': (0.155, 'Inertia at the crankshaft of the trim\'s plant model (kg m^2)', 1e-6, 100.0),
+            'trim.gain': (0.3, 'Fraction of the measured residual corrected per order estimate', 1e-6, 1.0),
+            'trim.max_eccentricity': (0.0005, 'Authority of the trim on e (m)', 0.0, 0.1),
+            'trim.max_phase': (0.2, 'Authority of the trim on the phase (rad)', 0.0, math.pi),
         }
         for name, (default, text, low, high) in specs.items():
             self.params[name] = self.declare_parameter(name, default, descriptor(text, low, high)).value
+        self.params['trim.enabled'] = self.declare_parameter(
+            'trim.enabled', False, descriptor('Adaptive trim around the table from the order tracks (mode lookup; '
+                                              'needs a table file that records its design)')).value
+        self.params['trim.signal'] = self.declare_parameter(
+            'trim.signal', 'joint_states/crankshaft/velocity',
+            descriptor('The order track the trim works on', read_only=True)).value
         self.params['table_file'] = self.declare_parameter(
             'table_file', '', descriptor('Lookup table written by kdf table (YAML)', read_only=True)).value
         arrays = {
@@ -106,6 +125,17 @@ class ControlNode(Node):
             shaper.phase = old.phase
         return shaper
 
+    def _trim(self, params):
+        if self.design is None:
+            return None
+        trim = Trim(self.design, params['trim.inertia'], params['trim.gain'], params['trim.max_eccentricity'],
+                    params['trim.max_phase'])
+        old = getattr(self, 'trim', None)
+        if old is not None and params['trim.enabled'] and params['mode'] == 'lookup':
+            trim.eccentricity = min(max(old.eccentricity, -trim.max_eccentricity), trim.max_eccentricity)
+            trim.phase = min(max(old.phase, -trim.max_phase), trim.max_phase)
+        return trim
+
     def _on_set_parameters(self, parameters):
         changed = dict(self.params)
         for parameter in parameters:
@@ -115,12 +145,17 @@ class ControlNode(Node):
                                        reason=f'mode: {changed["mode"]!r} is not one of {sorted(MODES)}')
         if changed['mode'] == 'lookup' and self.lookup is None:
             return SetParametersResult(successful=False, reason='mode: lookup needs a table (table_file or table.*)')
+        if changed['trim.enabled'] and self.design is None:
+            return SetParametersResult(successful=False, reason='trim.enabled: needs a table_file that records '
+                                                                'its design')
         try:
             shaper = self._shaper(changed)
+            trim = self._trim(changed)
         except InputError as error:
             return SetParametersResult(successful=False, reason=str(error))
         self.params = changed
         self.shaper = shaper
+        self.trim = trim  # a new trim starts from zero unless it stays enabled in lookup mode
         return SetParametersResult(successful=True)
 
     # Inputs and commands.
@@ -140,6 +175,7 @@ class ControlNode(Node):
             self.last_command_ns = None  # sim time jumped back: the sim restarted
         self.last_input_ns = t_ns
         self.last_input_wall = time.monotonic()
+        self.last_load = msg.load
         if self.stale:
             self.stale = False
             self._report(OK, f'engine_state back: mode {self.params["mode"]} resumed', msg.header.stamp)
@@ -148,16 +184,33 @@ class ControlNode(Node):
         dt = (t_ns - self.last_command_ns) * 1e-9 if self.last_command_ns is not None else 0.0
         self.last_command_ns = t_ns
         mode = self.params['mode']
+        trims = (0.0, 0.0)
         if mode == 'fixed':
             target = (self.params['fixed.eccentricity'], self.params['fixed.phase'])
         elif mode == 'lookup':
             target = self.lookup.at(msg.speed / RPM, msg.load)
+            if self.params['trim.enabled']:
+                trims = (self.trim.eccentricity, self.trim.phase)
+                target = (target[0] + trims[0], target[1] + trims[1])
         else:
             target = (0.0, self.shaper.phase)
         e, phase = self.shaper.update(dt, *target)
-        self._publish(MODES[mode], e, phase, target, msg.header.stamp)
+        self._publish(MODES[mode], e, phase, target, msg.header.stamp, trims)
         if t_ns % 1_000_000_000 < max(1, round(dt * 1e9)):
             self._report(OK, f'mode {mode}', msg.header.stamp)
+
+    def _on_order_track(self, msg):
+        """A trim step per order estimate of the crankshaft speed at the main order."""
+        if not (self.params['trim.enabled'] and self.params['mode'] == 'lookup') or self.stale:
+            return
+        if msg.signal != self.params['trim.signal'] or not math.isfinite(msg.speed) or msg.speed <= 0:
+            return
+        k = self.trim.order
+        index = next((i for i, order in enumerate(msg.orders) if abs(order - k) < 1e-9), None)
+        if index is None or not (math.isfinite(msg.amplitudes[index]) and math.isfinite(msg.phases[index])):
+            return
+        table = self.lookup.at(msg.speed / RPM, self.last_load)
+        self.trim.update(msg.speed, msg.amplitudes[index], msg.phases[index], *table)
 
     def _watchdog(self):
         """Falls back to e = 0 while the engine state is stale (in sim time, or in wall time
@@ -180,9 +233,10 @@ class ControlNode(Node):
         e, phase = self.shaper.fall_back(sim_dt if sim_dt > 0 else wall_dt)
         self._publish(ActuatorCommand.MODE_FALLBACK, e, phase, (0.0, phase), None)
 
-    def _publish(self, mode, e, phase, target, input_stamp):
+    def _publish(self, mode, e, phase, target, input_stamp, trims=(0.0, 0.0)):
         command = ActuatorCommand(mode=mode, eccentricity=e, phase=phase, eccentricity_target=float(target[0]),
-                                  phase_target=float(target[1]))
+                                  phase_target=float(target[1]), eccentricity_trim=float(trims[0]),
+                                  phase_trim=float(trims[1]))
         command.header.stamp = self.get_clock().now().to_msg()
         if input_stamp is not None:
             command.input_stamp = input_stamp

@@ -158,6 +158,7 @@ class Model:
         self.time = 0.0
         self.operating_speed = 0.0
         self.operating_load = 0.0
+        self.excitation_gain = 1.0  # scales the engine's gas torque (an engine unlike its model)
         self._coefficients = None
 
     def _args(self):
@@ -181,7 +182,7 @@ class Model:
         """Engine speed (rad/s) for the excitation and the dyno's reference, and load (0..1)."""
         self.operating_speed, self.operating_load = speed, load
         if self.excitation is not None:
-            coefficients = np.asarray(self.excitation.coefficients(speed, load), dtype=float)
+            coefficients = self.excitation_gain * np.asarray(self.excitation.coefficients(speed, load), dtype=float)
             if self._coefficients is None or not np.array_equal(coefficients, self._coefficients):
                 self._coefficients = coefficients
                 for k, parts in enumerate(self.tt_parts):

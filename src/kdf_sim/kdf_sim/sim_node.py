@@ -52,6 +52,7 @@ class SimNode(Node):
                                      Profile(p['profile.time'], p['profile.speed_rpm'], p['profile.load']),
                                      self.eccentricity, self.phase, p['step_size'],
                                      Driveline(dyno_bandwidth=p['dyno_bandwidth']), p['load_side'])
+        self.simulation.model.excitation_gain = p['engine_gain']
         self.period_ns = round(1e9 / p['publish_rate'])
         self.substeps = max(1, math.ceil(self.period_ns * 1e-9 / p['step_size'] - 1e-9))
         self.duration = p['duration']
@@ -88,6 +89,8 @@ class SimNode(Node):
             'duration': (0.0, 'Sim time after which the node stops (s); 0 = run until stopped', 0.0, 1e6, True),
             'diagnostics_period': (1.0, 'Period of the status on /diagnostics (s of sim time)', 0.001, 3600.0, True),
             'dyno_bandwidth': (1.0, 'Bandwidth of the dynamometer speed control (Hz)', 1e-3, 100.0, True),
+            'engine_gain': (1.0, "Factor on the engine's gas torque: an engine unlike the model the table was "
+                                 'made for', 0.0, 10.0, True),
             'torque.mean': (DEFAULT_TORQUE['mean'], 'Mean engine torque at full load (N m)', -1e5, 1e5, True),
             'actuator.eccentricity_max': (0.0, "End of travel of the eccentricity e (m); 0 = the design's e_max",
                                           0.0, 1.0, True),
