@@ -106,6 +106,26 @@ def build_parser():
     sweep.add_argument('--json', action='store_true', help='print the curves as one JSON object')
     sweep.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
 
+    orders = commands.add_parser(
+        'orders', help='offline order tracking of a recorded bag (any rosbag2 with sensor_msgs/JointState)',
+        description='Tracks orders of one joint signal of a JointState topic in a rosbag2 (MCAP or sqlite3): '
+                    'the shaft angle is that joint\'s position (or --angle-joint), unwrapped and counted from the '
+                    'cycle start. Writes orders.csv, orders.json, map.png and cuts.png into --out.')
+    orders.add_argument('bag', metavar='BAG', help='the bag folder (or file)')
+    orders.add_argument('--topic', default='/joint_states', help='JointState topic (default /joint_states)')
+    orders.add_argument('--joint', default='crankshaft', help='joint whose signal is tracked (default crankshaft)')
+    orders.add_argument('--field', default='velocity', help='position, velocity or effort (default velocity)')
+    orders.add_argument('--angle-joint', help='joint whose position is the shaft angle (default: --joint)')
+    orders.add_argument('--orders', nargs='+', type=float, default=[1.5, 3.0], help='orders (default 1.5 3)')
+    orders.add_argument('--window-angle', type=float, default=4 * 3.141592653589793,
+                        help='window in shaft angle (rad; default 4 pi, one four-stroke cycle)')
+    orders.add_argument('--hop-angle', type=float, default=2 * 3.141592653589793,
+                        help='shaft angle between windows (rad; default 2 pi)')
+    orders.add_argument('--map-max-order', type=float, default=12.0, help='highest order of the map (default 12)')
+    orders.add_argument('--out', default='kdf-orders', help='folder for the files (default kdf-orders)')
+    orders.add_argument('--json', action='store_true', help='print the result as one JSON object')
+    orders.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
+
     bench = commands.add_parser('bench', help='measure the speed figures of kdf on this machine',
                                 description='Runs every benchmark and prints one table: what was measured, the '
                                             'figure, the target, and a baseline measured in the same run.')
@@ -186,6 +206,11 @@ def command_node(args, ros):
     return code
 
 
+def command_orders(args, ros):
+    from . import bag_cli
+    return bag_cli.orders(args)
+
+
 def command_sweep(args, ros):
     from . import design_cli
     return design_cli.sweep_command(args)
@@ -213,7 +238,7 @@ def command_bench(args, ros):
 
     from . import bench
     bar = Progress('kdf bench', len(bench.BENCHMARKS), 'benchmarks')
-    rows = bench.run(args.quick, progress=lambda done, _: bar.update(done))
+    rows = bench.run(args.quick, progress=bar.update)
     bar.close()
     machine = f'{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}'
     if args.json:
@@ -225,7 +250,7 @@ def command_bench(args, ros):
 
 
 COMMANDS = {'run': command_run, 'bench': command_bench, 'transfer': command_transfer, 'synth': command_synth, 'table': command_table,
-            'sweep': command_sweep,
+            'sweep': command_sweep, 'orders': command_orders,
             'node': command_node}
 
 

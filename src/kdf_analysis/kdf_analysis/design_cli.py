@@ -164,7 +164,7 @@ def table(args):
     points = int(in_range('table.points', spec.get('points', 360), 16, 10 ** 5))
     bar = Progress('kdf table', len(speeds), 'speeds', enabled=not args.no_progress)
     try:
-        result = build_table(design, speeds, loads, points, workers, progress=lambda done, _: bar.update(done))
+        result = build_table(design, speeds, loads, points, workers, progress=bar.update)
     except InputError as error:
         raise error.within('', 'table') from None
     bar.close()
@@ -219,10 +219,7 @@ def sweep_command(args):
     in_range('--speed-rpm STOP', stop, start, 20000.0, 'rpm', low_open=True)
     speeds = sweep.rpm_grid(start, stop, int(in_range('--speed-rpm COUNT', count, 2, 1000)))
     bar = Progress('kdf sweep', 1, 'runs', enabled=not args.no_progress)
-
-    def progress(done, total):
-        bar.total = total
-        bar.update(done)
+    progress = bar.update
     if devices == ['none']:
         result = sweep.chain_sweep(args.engine, speeds, loads[0], workers, progress)
         chain_plot(result, args.plot)

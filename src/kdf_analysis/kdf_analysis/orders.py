@@ -150,3 +150,17 @@ def window_orders(t, a, x, start, end, orders, trend=0.0):
         phases=phases, amplitude_uncertainties=np.full(orders.shape, amplitude_sd),
         phase_uncertainties=amplitude_sd / np.maximum(amplitudes, 1e-300),
         overall_level=math.sqrt(max(fluctuation, 0.0)))
+
+
+def track(time, angle, value, orders, window_angle=4.0 * math.pi, hop_angle=None, chunk=100_000, progress=None):
+    """Offline order tracking of a whole record, fed in chunks (the same estimates as the
+    live tracker); ``progress(done, total)`` after each chunk."""
+    tracker = OrderTracker(orders, window_angle, hop_angle)
+    estimates = []
+    n = len(time)
+    for start in range(0, n, chunk):
+        estimates.extend(tracker.feed(time[start:start + chunk], angle[start:start + chunk],
+                                      value[start:start + chunk]))
+        if progress:
+            progress(min(start + chunk, n), n)
+    return estimates

@@ -154,3 +154,34 @@ def runup_plot(summary, path):
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
+
+
+def order_map_plot(speed_rpm, orders, amplitudes, title, unit, path):
+    """Order map: order against speed, colour = amplitude; engine-order lines of a Campbell
+    view would be the vertical lines of constant order here."""
+    import numpy as np
+    figure, axis = plt.subplots(figsize=(8, 5))
+    order = np.argsort(speed_rpm)
+    mesh = axis.pcolormesh(orders, speed_rpm[order], amplitudes[order], shading='nearest', cmap='viridis')
+    figure.colorbar(mesh, ax=axis, label=f'amplitude ({unit})')
+    axis.set_xlabel('order')
+    axis.set_ylabel('speed (rpm)')
+    axis.set_title(f'order map: {title}')
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def order_cuts_plot(cuts, title, unit, path):
+    """Amplitude of chosen orders against speed."""
+    figure, axis = plt.subplots(figsize=(8, 5))
+    for cut in cuts:
+        axis.plot(cut['speed_rpm'], cut['amplitude'], '.', markersize=3, label=f'order {cut["order"]:g}')
+    axis.set_xlabel('speed (rpm)')
+    axis.set_ylabel(f'amplitude ({unit})')
+    axis.set_title(f'order cuts: {title}')
+    axis.grid(True, alpha=0.3)
+    axis.legend()
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)

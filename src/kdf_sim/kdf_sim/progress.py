@@ -14,7 +14,10 @@ class Progress:
         self.last_draw = 0.0
         self.last_tenth = -1
 
-    def update(self, done):
+    def update(self, done, total=None):
+        """Shows ``done`` of the total (which ``total`` replaces when given)."""
+        if total is not None:
+            self.total = float(total)
         if not self.enabled or self.total <= 0:
             return
         fraction = min(max(done / self.total, 0.0), 1.0)

@@ -1,0 +1,75 @@
+"""Signals out of rosbag2 recordings (MCAP or sqlite3), read with ``rosbags``: any bag with
+``sensor_msgs/JointState``, not only kdf's own topics."""
+import math
+from pathlib import Path
+
+import numpy as np
+from kdf_sim.validation import InputError
+
+FIELDS = ('position', 'velocity', 'effort')
+
+
+def read_joint_signal(bag, topic, joint, field, angle_joint=None, progress=None):
+    """(time s, shaft angle rad, value) arrays from a JointState topic: the value is the
+    ``field`` of ``joint``, the angle the position of ``angle_joint`` (default: ``joint``),
+    counted from the first sample's cycle start and unwrapped. Times are the header stamps
+    (the bag's receive times where a stamp is zero). InputError for anything the bag lacks."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    if field not in FIELDS:
+        raise InputError('--field', f'{field!r} is not one of {", ".join(FIELDS)}')
+    path = Path(bag)
+    if not path.exists():
+        raise InputError('BAG', f'{bag} does not exist')
+    angle_joint = angle_joint or joint
+    try:
+        reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
+        reader.open()
+    except Exception as error:  # rosbags raises several kinds for broken bags
+        raise InputError('BAG', f'{bag} cannot be read as a rosbag2: {_reason(error)}') from None
+    try:
+        connections = [c for c in reader.connections if c.topic == topic]
+        if not connections:
+            topics = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
+            raise InputError('--topic', f'{topic} is not in {bag} (topics: {topics})')
+        if connections[0].msgtype != 'sensor_msgs/msg/JointState':
+            raise InputError('--topic', f'{topic} holds {connections[0].msgtype}, not sensor_msgs/msg/JointState')
+        total = sum(c.msgcount for c in connections) or 1
+        times, angles, values = [], [], []
+        for done, (connection, bag_time, raw) in enumerate(reader.messages(connections=connections), start=1):
+            msg = reader.deserialize(raw, connection.msgtype)
+            names = list(msg.name)
+            try:
+                i, j = names.index(joint), names.index(angle_joint)
+                value, angle = getattr(msg, field)[i], msg.position[j]
+            except (ValueError, IndexError):
+                continue
+            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            times.append(stamp if stamp > 0 else bag_time * 1e-9)
+            angles.append(angle)
+            values.append(value)
+            if progress and done % 2000 == 0:
+                progress(done, total)
+        if progress:
+            progress(total, total)
+    except InputError:
+        raise
+    except Exception as error:
+        raise InputError('BAG', f'{bag} is damaged: {_reason(error)}') from None
+    finally:
+        reader.close()
+    if len(times) < 2:
+        raise InputError('--joint', f'{topic} has no {field} of {joint!r} with a position of {angle_joint!r} '
+                                    f'({len(times)} samples)')
+    t, a, x = (np.asarray(v, dtype=float) for v in (times, angles, values))
+    order = np.argsort(t, kind='stable')
+    t, a, x = t[order], a[order], x[order]
+    # Unwrap a position that wraps (at 2 pi or 4 pi), then count from the first cycle start.
+    a = np.unwrap(a, period=2 * math.pi)
+    a = a - 4 * math.pi * math.floor(a[0] / (4 * math.pi))
+    return t, a, x
+
+
+def _reason(error):
+    text = str(error).strip().splitlines()
+    return text[0] if text else type(error).__name__

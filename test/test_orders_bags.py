@@ -1,0 +1,77 @@
+"""`kdf orders BAG` on rosbag2 recordings written by an independent writer (rosbags), MCAP
+and sqlite3, with a signal of known orders."""
+import json
+import math
+
+import numpy as np
+import pytest
+from harness import run_kdf
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+STORE = get_typestore(Stores.ROS2_JAZZY)
+TRUTH = {1.5: (2.0, 0.4), 3.0: (0.7, -2.0)}
+
+
+def write_bag(path, storage, wrap=None, seconds=3.0, rate=2000.0):
+    """A run-up 1200 -> 2400 rpm; crankshaft velocity with orders 1.5 and 3 of known amplitude
+    and phase (against the angle from the cycle start); a second joint without them."""
+    JointState = STORE.types['sensor_msgs/msg/JointState']
+    Header = STORE.types['std_msgs/msg/Header']
+    Time = STORE.types['builtin_interfaces/msg/Time']
+    t = np.arange(0.0, seconds, 1.0 / rate)
+    w0, w1 = 1200 * math.pi / 30, 2400 * math.pi / 30
+    angle = w0 * t + 0.5 * (w1 - w0) / seconds * t ** 2
+    speed = w0 + (w1 - w0) / seconds * t
+    value = speed + sum(a * np.cos(k * angle + p) for k, (a, p) in TRUTH.items())
+    position = np.mod(angle, wrap) if wrap else angle
+    with Writer(path, version=9, storage_plugin=storage) as writer:
+        connection = writer.add_connection('/joint_states', JointState.__msgtype__, typestore=STORE)
+        for ti, pos, vel in zip(t, position, value):
+            ns = int(round(ti * 1e9)) + 1
+            msg = JointState(header=Header(stamp=Time(sec=ns // 10 ** 9, nanosec=ns % 10 ** 9), frame_id=''),
+                             name=['crankshaft', 'gearbox_input'], position=np.array([pos, pos]),
+                             velocity=np.array([vel, speed[0]]), effort=np.array([0.0, 0.0]))
+            writer.write(connection, ns, STORE.serialize_cdr(msg, JointState.__msgtype__))
+    return path
+
+
+@pytest.mark.parametrize('storage, wrap', [(StoragePlugin.MCAP, None), (StoragePlugin.SQLITE3, 2 * math.pi)],
+                         ids=['mcap', 'sqlite3-wrapped'])
+def test_orders_of_a_bag_match_the_truth(tmp_path, storage, wrap):
+    bag = write_bag(tmp_path / 'bag', storage, wrap)
+    out = tmp_path / 'out'
+    result = run_kdf(['orders', str(bag), '--topic', '/joint_states', '--joint', 'crankshaft', '--field',
+                      'velocity', '--orders', '1.5', '3', '--json', '--out', str(out)])
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert [c['order'] for c in data['orders']] == [1.5, 3.0]
+    for cut in data['orders']:
+        amplitude, phase = TRUTH[cut['order']]
+        assert len(cut['speed_rpm']) == len(cut['amplitude']) == len(cut['phase_rad']) > 50
+        assert 1150 < min(cut['speed_rpm']) and max(cut['speed_rpm']) < 2450
+        # Linear interpolation between samples 0.5 ms apart loses (pi f dt)^2 / 3 of the amplitude
+        # (1.2 % for the 3rd order at 2400 rpm); the speed's curvature over a window of the
+        # run-up (the trend removed is a line) adds up to 0.5 %.
+        f = cut['order'] * np.array(cut['speed_rpm'][1:]) / 60
+        expected = amplitude * (1 - (math.pi * f * 5e-4) ** 2 / 3)
+        assert np.allclose(cut['amplitude'][1:], expected, rtol=5e-3)
+        assert np.allclose(np.angle(np.exp(1j * (np.array(cut['phase_rad'][1:]) - phase))), 0.0, atol=0.01)
+    for name in ('orders.csv', 'orders.json', 'map.png', 'cuts.png'):
+        assert (out / name).stat().st_size > 100
+    assert 'kdf orders: tracking' in result.stderr
+
+
+def test_the_angle_may_come_from_another_joint_and_bad_input_is_one_line(tmp_path):
+    bag = write_bag(tmp_path / 'bag', StoragePlugin.MCAP, seconds=1.0)
+    ok = run_kdf(['orders', str(bag), '--joint', 'gearbox_input', '--angle-joint', 'crankshaft', '--json',
+                  '--no-progress', '--out', str(tmp_path / 'o')])
+    assert ok.returncode == 0, ok.stderr
+    assert max(json.loads(ok.stdout)['orders'][0]['amplitude']) < 1e-6  # a constant has no orders
+    for args, field in ((['orders', str(tmp_path / 'nothing')], 'does not exist'),
+                        (['orders', str(bag), '--topic', '/other'], '/other is not in'),
+                        (['orders', str(bag), '--joint', 'camshaft'], "'camshaft'"),
+                        (['orders', str(bag), '--field', 'torque'], '--field')):
+        result = run_kdf(args + ['--no-progress', '--out', str(tmp_path / 'o')])
+        assert result.returncode == 2, result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1 and field in result.stderr
