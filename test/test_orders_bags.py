@@ -53,10 +53,10 @@ def test_orders_of_a_bag_match_the_truth(tmp_path, storage, wrap):
         # Linear interpolation between samples 0.5 ms apart loses (pi f dt)^2 / 3 of the amplitude
         # (1.2 % for the 3rd order at 2400 rpm); the speed's curvature over a window of the
         # run-up (the trend removed is a line) adds up to 0.5 %.
-        f = cut['order'] * np.array(cut['speed_rpm'][1:]) / 60
+        f = cut['order'] * np.array(cut['speed_rpm']) / 60
         expected = amplitude * (1 - (math.pi * f * 5e-4) ** 2 / 3)
-        assert np.allclose(cut['amplitude'][1:], expected, rtol=5e-3)
-        assert np.allclose(np.angle(np.exp(1j * (np.array(cut['phase_rad'][1:]) - phase))), 0.0, atol=0.01)
+        assert np.allclose(cut['amplitude'], expected, rtol=5e-3)
+        assert np.allclose(np.angle(np.exp(1j * (np.array(cut['phase_rad']) - phase))), 0.0, atol=0.01)
     for name in ('orders.csv', 'orders.json', 'map.png', 'cuts.png'):
         assert (out / name).stat().st_size > 100
     assert 'kdf orders: tracking' in result.stderr

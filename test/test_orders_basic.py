@@ -71,8 +71,9 @@ def test_a_gap_longer_than_a_window_restarts_instead_of_bridging():
     after = tracker.feed(t + 10.0, angle + 1000.0, signal(angle + 1000.0))
     window = 4 * math.pi
     first_start = math.ceil(1000.0 / window) * window  # the grid again, not a bridge across the gap
-    assert len(before) == math.floor(angle[-1] / window)
-    assert len(after) == math.floor((angle[-1] + 1000.0 - first_start) / window)
+    # Every window but the first after each start (it seeds the trend) gives an estimate.
+    assert len(before) == math.floor(angle[-1] / window) - 1
+    assert len(after) == math.floor((angle[-1] + 1000.0 - first_start) / window) - 1
     assert all(e.time > 10.0 for e in after)
 
 
@@ -86,5 +87,5 @@ def test_a_rising_trend_does_not_leak_into_the_orders():
     estimates = OrderTracker([1.5, 3.0], hop_angle=2 * math.pi).feed(t, angle, value)
     slope = 150.0 / 190.0  # units per rad at the mid speed, for scale: 2 s / k = 1.05 for k = 1.5
     assert 2 * slope / 1.5 > 0.5
-    for e in estimates[1:]:  # the first window has no predecessor for its trend
+    for e in estimates:
         assert e.amplitudes == pytest.approx([2.0, 0.7], abs=0.02)

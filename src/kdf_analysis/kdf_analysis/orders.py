@@ -34,7 +34,8 @@ class OrderTracker:
     """Streaming order tracker: feed samples in chunks of any size, get one estimate per
     completed window. Windows are ``window_angle`` long (rad, 4 pi = one four-stroke
     cycle, enough to resolve half orders) and start every ``hop_angle`` rad on a grid
-    counted from angle 0 (the cycle start)."""
+    counted from angle 0 (the cycle start). The first window after a start (or a restart)
+    gives no estimate: its mean is the reference for the next window's trend."""
 
     def __init__(self, orders, window_angle=4.0 * math.pi, hop_angle=None):
         self.orders = np.array([in_range(f'orders[{i}]', k, 0.0, 1000.0, low_open=True)
@@ -82,10 +83,10 @@ class OrderTracker:
             mean = window_mean(t, a, x, self._start, end)
             # The signal's trend (a speed rising in a run-up) from the means of this window and
             # the last: means are blind to every order, so the estimate is too.
-            trend = 0.0
+            # The first window after a start has no such pair: it only seeds the next one's trend.
             if self._previous is not None and math.isclose(self._start - self._previous[0], self.hop_angle):
                 trend = (mean - self._previous[1]) / self.hop_angle
-            estimates.append(window_orders(t, a, x, self._start, end, self.orders, trend))
+                estimates.append(window_orders(t, a, x, self._start, end, self.orders, trend))
             self._previous = (self._start, mean)
             self._start += self.hop_angle
         # Keep the samples from the last one at or before the next window's start.
