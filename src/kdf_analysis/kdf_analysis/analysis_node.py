@@ -4,9 +4,11 @@ import math
 
 from diagnostic_msgs.msg import DiagnosticArray
 from kdf_msgs.msg import OrderTrack
+from kdf_sim.profile import RPM
 from kdf_sim.validation import InputError
 from kdf_sim.rosutil import DOUBLE_ARRAY, OK, WARN, descriptor, diagnostic, node_main, stamp_ns, time_msg, \
     use_sim_time
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -36,12 +38,19 @@ class AnalysisNode(Node):
             'hop_angle', 2.0 * math.pi,
             descriptor('Shaft angle between window starts (rad), at most window_angle', 0.1, 1000.0,
                        read_only=True)).value
+        self.min_speed = self.declare_parameter(
+            'min_speed_rpm', 300.0, descriptor('Windows slower than this are not published, only reported (rpm)',
+                                               0.0, 20000.0)).value * RPM
         if self.field not in UNITS:
             raise InputError('field', f'{self.field!r} is not one of {sorted(UNITS)}')
         self.tracker = OrderTracker(list(orders), window, min(hop, window))
         self.signal = f'joint_states/{self.joint}/{self.field}'
         self.skipped = 0
+        self.invalid = 0
+        self.slow = 0
         self.last_stamp_ns = None
+        self.last_report_ns = {}  # problem -> sim time of its last report (reports at most 1 Hz each)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.track_pub = self.create_publisher(OrderTrack, 'order_tracks', 100)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(JointState, 'joint_states', self._on_joints, 1000)
@@ -55,17 +64,41 @@ class AnalysisNode(Node):
             angle = msg.position[j]
         except (ValueError, IndexError):
             self.skipped += 1
-            self.diagnostics_pub.publish(diagnostic(
-                self, WARN, f'joint_states without {self.field} of {self.joint!r} and position of '
-                            f'{self.angle_joint!r}: sample skipped', {'skipped': self.skipped},
-                stamp=msg.header.stamp))
+            self._report('missing', WARN, f'joint_states without {self.field} of {self.joint!r} and position of '
+                                          f'{self.angle_joint!r}: sample skipped', msg.header.stamp)
+            return
+        if not (math.isfinite(value) and math.isfinite(angle)):
+            self.invalid += 1
+            self._report('invalid', WARN, f'{self.signal}: a NaN or infinite sample skipped', msg.header.stamp)
             return
         if self.last_stamp_ns is not None and t_ns < self.last_stamp_ns:
-            self.diagnostics_pub.publish(diagnostic(self, OK, 'time jumped back: tracking restarted',
-                                                    stamp=msg.header.stamp))
+            self.last_report_ns.clear()
+            self._report('jump', OK, 'time jumped back: tracking restarted', msg.header.stamp)
         self.last_stamp_ns = t_ns
         for estimate in self.tracker.feed(t_ns * 1e-9, angle, value):
+            if not estimate.speed >= self.min_speed:
+                self.slow += 1
+                self._report('slow', WARN, f'{self.signal}: window at {estimate.speed / RPM:.0f} rpm, below '
+                                           f'min_speed_rpm: not published', msg.header.stamp)
+                continue
             self.track_pub.publish(self._message(estimate))
+
+    def _on_set_parameters(self, parameters):
+        for parameter in parameters:
+            if parameter.name == 'min_speed_rpm':
+                self.min_speed = parameter.value * RPM
+        return SetParametersResult(successful=True)
+
+    def _report(self, problem, level, message, stamp):
+        """A diagnostic, at most once per second of sim time for each kind of problem."""
+        t_ns = stamp_ns(stamp)
+        last = self.last_report_ns.get(problem)
+        if last is not None and 0 <= t_ns - last < 1_000_000_000:
+            return
+        self.last_report_ns[problem] = t_ns
+        self.diagnostics_pub.publish(diagnostic(
+            self, level, message, {'skipped': self.skipped, 'invalid': self.invalid, 'slow_windows': self.slow},
+            stamp=stamp))
 
     def _message(self, e):
         msg = OrderTrack(signal=self.signal, unit=UNITS[self.field], speed=e.speed, window_angle=e.window_angle,

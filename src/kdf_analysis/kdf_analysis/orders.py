@@ -149,7 +149,8 @@ def window_orders(t, a, x, start, end, orders, trend=0.0):
         time=float(np.interp(centre, angles, times)), speed=width / duration if duration > 0 else math.nan,
         window_angle=width, window_duration=duration, orders=orders.copy(), amplitudes=amplitudes,
         phases=phases, amplitude_uncertainties=np.full(orders.shape, amplitude_sd),
-        phase_uncertainties=amplitude_sd / np.maximum(amplitudes, 1e-300),
+        # A phase is no better known than the whole circle: an absent order's is pi.
+        phase_uncertainties=np.minimum(amplitude_sd / np.maximum(amplitudes, 1e-300), math.pi),
         overall_level=math.sqrt(max(fluctuation, 0.0)))
 
 
