@@ -26,6 +26,7 @@ from .trim import Trim
 MODES = {'off': ActuatorCommand.MODE_OFF, 'fixed': ActuatorCommand.MODE_FIXED,
          'lookup': ActuatorCommand.MODE_LOOKUP}
 WATCHDOG_PERIOD = 0.01  # s of wall time between watchdog checks
+WALL_GRACE = 2 * WATCHDOG_PERIOD  # s of wall time without input before sim-time staleness counts
 SHAPER_PARAMETERS = {'limits.eccentricity_max': 'eccentricity_max', 'limits.eccentricity_rate': 'eccentricity_rate',
                      'limits.phase_rate': 'phase_rate', 'dead_band.eccentricity': 'dead_band_eccentricity',
                      'dead_band.phase': 'dead_band_phase', 'watchdog.fallback_rate': 'fallback_rate'}
@@ -222,8 +223,11 @@ class ControlNode(Node):
         self.last_tick_ns, self.last_tick_wall = now_ns, wall
         if self.last_input_ns is None:
             return  # nothing to answer yet
-        stale_sim = now_ns - self.last_input_ns > self.params['watchdog.timeout'] * 1e9
-        stale_wall = wall - self.last_input_wall > self.params['watchdog.wall_timeout']
+        # Stale in sim time only if no input arrived for a while in wall time too: a controller
+        # that is behind sees /clock run ahead of the inputs still queued for it.
+        quiet = wall - self.last_input_wall
+        stale_sim = now_ns - self.last_input_ns > self.params['watchdog.timeout'] * 1e9 and quiet > WALL_GRACE
+        stale_wall = quiet > self.params['watchdog.wall_timeout']
         if not (stale_sim or stale_wall):
             return
         if not self.stale:
