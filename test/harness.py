@@ -1,4 +1,6 @@
-"""Helpers of the ROS tests: spin until a condition, start and stop kdf processes."""
+"""Helpers of the ROS tests: nodes on one executor, spin until a condition, start and stop
+kdf processes."""
+import contextlib
 import os
 import signal
 import subprocess
@@ -6,6 +8,22 @@ import sys
 import time
 
 KDF = [sys.executable, '-m', 'kdf_analysis.cli']
+
+
+@contextlib.contextmanager
+def executor_with(context, *nodes):
+    """An events executor spinning ``nodes`` in ``context``; shut down and the nodes
+    destroyed on leaving."""
+    from rclpy.experimental import EventsExecutor
+    executor = EventsExecutor(context=context)
+    for node in nodes:
+        executor.add_node(node)
+    try:
+        yield executor
+    finally:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
 
 
 def spin_until(executor, predicate, timeout):

@@ -5,11 +5,10 @@ import math
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from harness import spin_until
+from harness import executor_with, spin_until
 from kdf_analysis.analysis_node import AnalysisNode
 from kdf_msgs.msg import OrderTrack
 from kdf_sim.rosutil import time_msg
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -17,19 +16,14 @@ from sensor_msgs.msg import JointState
 
 @pytest.fixture
 def graph(ros_context):
-    executor = EventsExecutor(context=ros_context)
     analysis = AnalysisNode(context=ros_context, parameter_overrides=[Parameter('min_speed_rpm', value=500.0)])
     probe = Node('kdf_test_feeder', context=ros_context)
     probe.tracks, probe.diagnostics = [], []
     probe.create_subscription(OrderTrack, 'order_tracks', probe.tracks.append, 1000)
     probe.create_subscription(DiagnosticArray, '/diagnostics', probe.diagnostics.append, 1000)
     probe.joints = probe.create_publisher(JointState, 'joint_states', 1000)
-    for node in (analysis, probe):
-        executor.add_node(node)
-    yield executor, analysis, probe
-    executor.shutdown()
-    analysis.destroy_node()
-    probe.destroy_node()
+    with executor_with(ros_context, analysis, probe) as executor:
+        yield executor, analysis, probe
 
 
 def feed(executor, probe, t, angle, value):

@@ -4,12 +4,11 @@ import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from harness import spin_until
+from harness import executor_with, spin_until
 from kdf_control.control_node import ControlNode
 from kdf_msgs.msg import ActuatorCommand, EngineState
 from kdf_sim.profile import RPM
 from kdf_sim.rosutil import stamp_ns, time_msg
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
@@ -38,18 +37,13 @@ class FakeEngine(Node):
 
 @pytest.fixture
 def rig(ros_context):
-    executor = EventsExecutor(context=ros_context)
     control = ControlNode(context=ros_context, parameter_overrides=[
         Parameter('mode', value='fixed'), Parameter('fixed.eccentricity', value=E0),
         Parameter('fixed.phase', value=0.4), Parameter('limits.eccentricity_rate', value=0.1),
         Parameter('watchdog.timeout', value=TIMEOUT), Parameter('watchdog.fallback_rate', value=RATE)])
     engine = FakeEngine(ros_context)
-    for node in (control, engine):
-        executor.add_node(node)
-    yield executor, control, engine
-    executor.shutdown()
-    control.destroy_node()
-    engine.destroy_node()
+    with executor_with(ros_context, control, engine) as executor:
+        yield executor, control, engine
 
 
 def run(executor, engine, start_ms, stop_ms, with_state):

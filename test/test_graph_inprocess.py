@@ -4,14 +4,13 @@ import math
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from harness import spin_until
+from harness import executor_with, spin_until
 from kdf_analysis.analysis_node import AnalysisNode
 from kdf_analysis.graph import TOPICS, Monitor
 from kdf_control.control_node import ControlNode
 from kdf_msgs.msg import ActuatorCommand, ActuatorState, DrivetrainTorques, EngineState, OrderTrack
 from kdf_sim.rosutil import stamp_ns
 from kdf_sim.sim_node import SimNode
-from rclpy.experimental import EventsExecutor
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -41,20 +40,13 @@ def stamp(msg):
 
 @pytest.fixture
 def graph(ros_context):
-    executor = EventsExecutor(context=ros_context)
     sim = SimNode(context=ros_context, defaults={'duration': 1.0, 'profile.speed_rpm': [1500.0]})
     control = ControlNode(context=ros_context, parameter_overrides=[
         Parameter('mode', value='fixed'), Parameter('fixed.eccentricity', value=0.002),
         Parameter('fixed.phase', value=0.5)])
-    analysis = AnalysisNode(context=ros_context)
     probe = Probe(context=ros_context)
-    nodes = [sim, control, analysis, probe]
-    for node in nodes:
-        executor.add_node(node)
-    yield executor, sim, probe
-    executor.shutdown()
-    for node in nodes:
-        node.destroy_node()
+    with executor_with(ros_context, sim, control, AnalysisNode(context=ros_context), probe) as executor:
+        yield executor, sim, probe
 
 
 def test_every_topic_flows_with_its_type_and_increasing_sim_time(graph):

@@ -3,7 +3,7 @@ the table alone leaves a main-order residual; the trim, fed by the live order tr
 removes most of it, within its bounded authority."""
 import numpy as np
 import pytest
-from harness import spin_until
+from harness import executor_with, spin_until
 from kdf_analysis.analysis_node import AnalysisNode
 from kdf_control.control_node import ControlNode
 from kdf_control.table import build_table, write_table
@@ -12,7 +12,6 @@ from kdf_sim.designs import I3_DESIGN
 from kdf_sim.profile import RPM
 from kdf_sim.rosutil import stamp_ns
 from kdf_sim.sim_node import SimNode
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -27,7 +26,6 @@ def table_file(tmp_path_factory):
 
 
 def run(context, table_file, trim):
-    executor = EventsExecutor(context=context)
     sim = SimNode(context=context, defaults={'duration': DURATION, 'profile.speed_rpm': [2500.0], 'engine_gain': 1.2})
     control = ControlNode(context=context, parameter_overrides=[
         Parameter('mode', value='lookup'), Parameter('table_file', value=str(table_file)),
@@ -37,16 +35,9 @@ def run(context, table_file, trim):
     tracks, commands = [], []
     probe.create_subscription(OrderTrack, 'order_tracks', tracks.append, 1000)
     probe.create_subscription(ActuatorCommand, 'actuator_command', commands.append, 10000)
-    nodes = [sim, control, analysis, probe]
-    for node in nodes:
-        executor.add_node(node)
-    try:
+    with executor_with(context, sim, control, analysis, probe) as executor:
         assert spin_until(executor, lambda: sim.finished, timeout=120)
         spin_until(executor, lambda: False, timeout=0.3)
-    finally:
-        executor.shutdown()
-        for node in nodes:
-            node.destroy_node()
     late = [t.amplitudes[0] for t in tracks if stamp_ns(t.header.stamp) * 1e-9 > DURATION - 1.0]
     return np.mean(late) / RPM, commands[-1]
 
