@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .profile import RPM
+from .torsion import spring_torque
 from .validation import InputError
 
 MAX_STEP = 2e-4  # s: the largest step of the fixed-step RK4 (convergence study in the README)
@@ -73,7 +74,7 @@ def steady_state(model, speed, load, order, eccentricity=0.0, phase=0.0, toleran
     for k, s in enumerate(model.springs):
         delta = samples[:, s.upstream] - (samples[:, s.downstream] if s.downstream >= 0 else 0.0)
         rate = samples[:, n + s.upstream] - (samples[:, n + s.downstream] if s.downstream >= 0 else 0.0)
-        torque = np.array([sum(_spring(model, k, d, r)) for d, r in zip(delta, rate)])
+        torque = np.array([sum(spring_torque(model.sp_par[k], d, r)) for d, r in zip(delta, rate)])
         twist[s.name] = 0.5 * float(np.ptp(torque))
     amplitudes = order_amplitude(speeds, order)
     return SteadyState(
@@ -83,8 +84,3 @@ def steady_state(model, speed, load, order, eccentricity=0.0, phase=0.0, toleran
         vibratory_torque=twist,
         mean_speed_rpm={name: float(np.mean(speeds[i])) / RPM for i, name in enumerate(model.names)},
         cycles=cycles, converged=converged, samples=samples)
-
-
-def _spring(model, k, delta, rate):
-    from .torsion import spring_torque
-    return spring_torque(model.sp_par[k], delta, rate)
