@@ -178,13 +178,17 @@ def command_run(args, ros):
         for topic, count in summary['messages'].items():
             print(f'  {topic:<20} {count:8d} messages')
         print(f"main order {summary['main_order']:g} of {summary['tracked_signal']}:")
-        stride = max(1, len(summary['speed_rpm']) // 12)
+        # The curves of the plot and of reduction_db: after the start-up transient, by speed.
+        speeds, amplitudes = runup.settled_curve(summary, summary['settle_time_s'])
         baseline = summary.get('baseline')
+        if baseline:
+            baseline = runup.settled_curve(baseline, summary['settle_time_s'])
+        stride = max(1, len(speeds) // 12)
         print(f"  {'speed':>9}  {'controlled':>10}" + (f"  {'e = 0':>8}" if baseline else ''))
-        for speed, amplitude in zip(summary['speed_rpm'][::stride], summary['crank_main_order_rpm'][::stride]):
+        for speed, amplitude in zip(speeds[::stride], amplitudes[::stride]):
             line = f'  {speed:5.0f} rpm  {amplitude:6.3f} rpm'
             if baseline:
-                line += f"  {np.interp(speed, baseline['speed_rpm'], baseline['crank_main_order_rpm']):6.3f} rpm"
+                line += f"  {np.interp(speed, *baseline):6.3f} rpm"
             print(line)
         if summary.get('reduction_db') is not None:
             band = summary['compensable_range_rpm']
@@ -198,12 +202,9 @@ def command_run(args, ros):
 def command_node(args, ros):
     import importlib
 
-    from kdf_sim.rosutil import spin
+    from kdf_sim.rosutil import run_node
     module, name = NODES[args.name]
-    node_class = getattr(importlib.import_module(module), name)
-    code, _ = spin(lambda: [node_class()], [f'kdf-{args.name}'] + ros,
-                   done=lambda nodes: getattr(nodes[0], 'finished', False))
-    return code
+    return run_node(getattr(importlib.import_module(module), name), [f'kdf-{args.name}'] + ros)
 
 
 def command_orders(args, ros):

@@ -131,16 +131,14 @@ def chain_plot(result, path):
     plt.close(figure)
 
 
-def runup_plot(summary, path):
-    """Main-order crankshaft speed amplitude over the run-up, with control and with e = 0."""
-    import numpy as np
+def runup_plot(controlled, baseline, summary, path):
+    """Main-order crankshaft speed amplitude over the run-up, with control and with e = 0:
+    the (speeds, amplitudes) curves of the two runs, the rest from the summary."""
     figure, axis = plt.subplots(figsize=(8, 5))
-    settle = summary.get('settle_time_s', 0.0)
-    for run, colour, label in ((summary['baseline'], 'tab:gray', 'e = 0 (plain flywheel)'),
-                               (summary, 'tab:green', 'KDF, e and beta from the lookup table (controller)')):
-        after = np.asarray(run['track_time_s']) >= settle  # the start-up transient left out
-        axis.plot(np.asarray(run['speed_rpm'])[after], np.asarray(run['crank_main_order_rpm'])[after],
-                  color=colour, label=label)
+    for (speeds, amplitudes), colour, label in (
+            (baseline, 'tab:gray', 'e = 0 (plain flywheel)'),
+            (controlled, 'tab:green', 'KDF, e and beta from the lookup table (controller)')):
+        axis.plot(speeds, amplitudes, color=colour, label=label)
     band = summary.get('compensable_range_rpm')
     title = f'run-up at full load: main order {summary["main_order"]:g} of the crankshaft speed'
     if band:

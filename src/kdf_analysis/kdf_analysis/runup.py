@@ -29,17 +29,20 @@ def compensable_range(lookup, load=1.0):
     return (float(free[0]), float(lookup.speed_rpm[-1])) if free else None
 
 
-def reduction_db(on, off, band, settle):
-    """20 log10 of the RMS main-order amplitude with e = 0 over that with control, both on a
-    common speed grid within ``band`` (rpm), from the tracks after ``settle`` (s)."""
-    grid = np.linspace(band[0], band[1], 200)
+def settled_curve(run, settle):
+    """(speeds in rpm, main-order amplitudes in rpm) of a run's order tracks after ``settle``
+    (s: the start-up transient left out), in order of speed."""
+    after = np.asarray(run['track_time_s']) >= settle
+    speeds = np.asarray(run['speed_rpm'])[after]
+    order = np.argsort(speeds)
+    return speeds[order], np.asarray(run['crank_main_order_rpm'])[after][order]
 
-    def curve(run):
-        after = np.asarray(run['track_time_s']) >= settle
-        speeds = np.asarray(run['speed_rpm'])[after]
-        order = np.argsort(speeds)
-        return np.interp(grid, speeds[order], np.asarray(run['crank_main_order_rpm'])[after][order])
-    a, b = curve(off), curve(on)
+
+def reduction_db(on, off, band):
+    """20 log10 of the RMS main-order amplitude with e = 0 over that with control, the
+    settled curves ``on`` and ``off`` both on a common speed grid within ``band`` (rpm)."""
+    grid = np.linspace(band[0], band[1], 200)
+    a, b = np.interp(grid, *off), np.interp(grid, *on)
     return float(20 * math.log10(np.sqrt(np.mean(a ** 2)) / np.sqrt(np.mean(b ** 2))))
 
 
@@ -55,6 +58,8 @@ def main_job(ros_args, out_dir, scenario=None, table_path=None, baseline=True, p
     lookup = Lookup.from_file(table_path)
     lookup_mode = [Parameter('mode', value='lookup'), Parameter('table_file', value=str(table_path))]
     code, summary = graph.run(ros_args, scenario, lookup_mode, progress, 'kdf run (KDF scheduled)')
+    if summary is not None:
+        summary['settle_time_s'] = settle_time(scenario)
     if code or summary['interrupted'] or not baseline:
         return code, summary
     code, off = graph.run(ros_args, scenario, [Parameter('mode', value='off')], progress, 'kdf run (e = 0)')
@@ -62,19 +67,20 @@ def main_job(ros_args, out_dir, scenario=None, table_path=None, baseline=True, p
         return code, summary
     summary['baseline'] = {k: off[k] for k in ('control_mode', 'track_time_s', 'speed_rpm', 'crank_main_order_rpm',
                                                'sim_time_s', 'wall_time_s', 'interrupted')}
-    summary['settle_time_s'] = settle_time(scenario)
+    on = settled_curve(summary, summary['settle_time_s'])
+    off_curve = settled_curve(off, summary['settle_time_s'])
     band = compensable_range(lookup, max(scenario.get('profile.load', [1.0])))
     top = max(scenario['profile.speed_rpm'])
     if band and band[0] < top and summary['speed_rpm'] and off['speed_rpm']:
         band = (band[0], min(band[1], top))
         summary['compensable_range_rpm'] = list(band)
-        summary['reduction_db'] = reduction_db(summary, off, band, summary['settle_time_s'])
+        summary['reduction_db'] = reduction_db(on, off_curve, band)
     else:
         summary['compensable_range_rpm'] = None
         summary['reduction_db'] = None
     summary['table'] = str(table_path)
     plot = out / 'kdf_runup.png'
     from .plots import runup_plot
-    runup_plot(summary, plot)
+    runup_plot(on, off_curve, summary, plot)
     summary['plot'] = str(plot)
     return 0, summary

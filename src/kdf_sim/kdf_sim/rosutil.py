@@ -113,8 +113,12 @@ def spin(nodes_factory, args=None, done=None, tick=None, finish=None):
     return code, result
 
 
+def run_node(node_class, args):
+    """Spins one node until it finishes (a sim with a duration) or is stopped; exit code."""
+    code, _ = spin(lambda: [node_class()], args, done=lambda nodes: getattr(nodes[0], 'finished', False))
+    return code
+
+
 def node_main(node_class, args=None):
     """Entry point of one node: ``ros2 run <pkg> <node> --ros-args ...``."""
-    code, _ = spin(lambda: [node_class()], sys.argv if args is None else args,
-                   done=lambda nodes: getattr(nodes[0], 'finished', False))
-    sys.exit(code)
+    sys.exit(run_node(node_class, sys.argv if args is None else args))
