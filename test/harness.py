@@ -1,11 +1,14 @@
 """Helpers of the ROS tests: nodes on one executor, spin until a condition, start and stop
 kdf processes."""
 import contextlib
+import math
 import os
 import signal
 import subprocess
 import sys
 import time
+
+import numpy as np
 
 KDF = [sys.executable, '-m', 'kdf_analysis.cli']
 
@@ -67,3 +70,32 @@ def run_kdf(args, domain=None, tmp_path=None, timeout=300):
     """Runs ``kdf ARGS`` to completion: CompletedProcess with text output."""
     env = kdf_env(domain, tmp_path) if domain is not None else dict(os.environ)
     return subprocess.run(KDF + list(args), env=env, capture_output=True, text=True, timeout=timeout)
+
+
+TRUTH = {1.5: (2.0, 0.4), 3.0: (0.7, -2.0)}  # order: (amplitude rad/s, phase rad) of write_bag's signal
+
+
+def write_bag(path, storage, wrap=None, seconds=3.0, rate=2000.0):
+    """A run-up 1200 -> 2400 rpm; crankshaft velocity with orders 1.5 and 3 of known amplitude
+    and phase (against the angle from the cycle start); a second joint without them."""
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    JointState = store.types['sensor_msgs/msg/JointState']
+    Header = store.types['std_msgs/msg/Header']
+    Time = store.types['builtin_interfaces/msg/Time']
+    t = np.arange(0.0, seconds, 1.0 / rate)
+    w0, w1 = 1200 * math.pi / 30, 2400 * math.pi / 30
+    angle = w0 * t + 0.5 * (w1 - w0) / seconds * t ** 2
+    speed = w0 + (w1 - w0) / seconds * t
+    value = speed + sum(a * np.cos(k * angle + p) for k, (a, p) in TRUTH.items())
+    position = np.mod(angle, wrap) if wrap else angle
+    with Writer(path, version=9, storage_plugin=storage) as writer:
+        connection = writer.add_connection('/joint_states', JointState.__msgtype__, typestore=store)
+        for ti, pos, vel in zip(t, position, value):
+            ns = int(round(ti * 1e9)) + 1
+            msg = JointState(header=Header(stamp=Time(sec=ns // 10 ** 9, nanosec=ns % 10 ** 9), frame_id=''),
+                             name=['crankshaft', 'gearbox_input'], position=np.array([pos, pos]),
+                             velocity=np.array([vel, speed[0]]), effort=np.array([0.0, 0.0]))
+            writer.write(connection, ns, store.serialize_cdr(msg, JointState.__msgtype__))
+    return path

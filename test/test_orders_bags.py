@@ -5,35 +5,8 @@ import math
 
 import numpy as np
 import pytest
-from harness import run_kdf
-from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
-
-STORE = get_typestore(Stores.ROS2_JAZZY)
-TRUTH = {1.5: (2.0, 0.4), 3.0: (0.7, -2.0)}
-
-
-def write_bag(path, storage, wrap=None, seconds=3.0, rate=2000.0):
-    """A run-up 1200 -> 2400 rpm; crankshaft velocity with orders 1.5 and 3 of known amplitude
-    and phase (against the angle from the cycle start); a second joint without them."""
-    JointState = STORE.types['sensor_msgs/msg/JointState']
-    Header = STORE.types['std_msgs/msg/Header']
-    Time = STORE.types['builtin_interfaces/msg/Time']
-    t = np.arange(0.0, seconds, 1.0 / rate)
-    w0, w1 = 1200 * math.pi / 30, 2400 * math.pi / 30
-    angle = w0 * t + 0.5 * (w1 - w0) / seconds * t ** 2
-    speed = w0 + (w1 - w0) / seconds * t
-    value = speed + sum(a * np.cos(k * angle + p) for k, (a, p) in TRUTH.items())
-    position = np.mod(angle, wrap) if wrap else angle
-    with Writer(path, version=9, storage_plugin=storage) as writer:
-        connection = writer.add_connection('/joint_states', JointState.__msgtype__, typestore=STORE)
-        for ti, pos, vel in zip(t, position, value):
-            ns = int(round(ti * 1e9)) + 1
-            msg = JointState(header=Header(stamp=Time(sec=ns // 10 ** 9, nanosec=ns % 10 ** 9), frame_id=''),
-                             name=['crankshaft', 'gearbox_input'], position=np.array([pos, pos]),
-                             velocity=np.array([vel, speed[0]]), effort=np.array([0.0, 0.0]))
-            writer.write(connection, ns, STORE.serialize_cdr(msg, JointState.__msgtype__))
-    return path
+from harness import TRUTH, run_kdf, write_bag
+from rosbags.rosbag2 import StoragePlugin
 
 
 @pytest.mark.parametrize('storage, wrap', [(StoragePlugin.MCAP, None), (StoragePlugin.SQLITE3, 2 * math.pi)],
@@ -57,7 +30,7 @@ def test_orders_of_a_bag_match_the_truth(tmp_path, storage, wrap):
         expected = amplitude * (1 - (math.pi * f * 5e-4) ** 2 / 3)
         assert np.allclose(cut['amplitude'], expected, rtol=5e-3)
         assert np.allclose(np.angle(np.exp(1j * (np.array(cut['phase_rad']) - phase))), 0.0, atol=0.01)
-    for name in ('orders.csv', 'orders.json', 'map.png', 'cuts.png'):
+    for name in ('orders.csv', 'orders.json', 'map.png', 'campbell.png', 'cuts.png'):
         assert (out / name).stat().st_size > 100
     assert 'kdf orders: tracking' in result.stderr
 

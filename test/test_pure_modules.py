@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[1] / 'src'
-ROS_MODULES = {'sim_node', 'control_node', 'analysis_node', 'rosutil', 'graph', 'runup', 'cli'}
+ROS_MODULES = {'sim_node', 'control_node', 'analysis_node', 'replay_node', 'rosutil', 'graph', 'runup', 'cli'}
 PURE = sorted(f'{path.parent.name}.{path.stem}' for package in ('kdf_sim', 'kdf_control', 'kdf_analysis')
               for path in (SRC / package / package).glob('*.py')
               if path.stem not in ROS_MODULES and path.stem != '__init__')

@@ -18,6 +18,7 @@ setup(
     license='Apache-2.0',
     entry_points={'console_scripts': [
         'analysis_node = kdf_analysis.analysis_node:main',
+        'replay_node = kdf_analysis.replay_node:main',
         'kdf = kdf_analysis.cli:main',
     ]},
 )

@@ -6,8 +6,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from kdf_msgs.msg import OrderTrack
 from kdf_sim.profile import RPM
 from kdf_sim.validation import InputError
-from kdf_sim.rosutil import DOUBLE_ARRAY, OK, WARN, descriptor, diagnostic, node_main, stamp_ns, time_msg, \
-    use_sim_time
+from kdf_sim.rosutil import DOUBLE_ARRAY, OK, WARN, descriptor, diagnostic, node_main, stamp_ns, time_msg
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -20,7 +19,8 @@ UNITS = {'position': 'rad', 'velocity': 'rad/s', 'effort': 'N m'}
 class AnalysisNode(Node):
     def __init__(self, **kwargs):
         super().__init__('kdf_analysis', **kwargs)
-        use_sim_time(self)
+        # Every time of this node is a stamp of the samples it tracks: it needs no clock, and
+        # leaving /clock alone halves the messages it takes at a 10 kHz input.
         self.joint = self.declare_parameter(
             'joint', 'crankshaft', descriptor('Joint of joint_states whose signal is tracked', read_only=True)).value
         self.field = self.declare_parameter(
@@ -45,10 +45,14 @@ class AnalysisNode(Node):
             raise InputError('field', f'{self.field!r} is not one of {sorted(UNITS)}')
         self.tracker = OrderTracker(list(orders), window, min(hop, window))
         self.signal = f'joint_states/{self.joint}/{self.field}'
+        self.received = 0
+        self.tracks = 0
         self.skipped = 0
         self.invalid = 0
         self.slow = 0
         self.last_stamp_ns = None
+        self.last_angle = None  # the last position as received, and what unwraps it
+        self.angle_offset = 0.0
         self.last_report_ns = {}  # problem -> sim time of its last report (reports at most 1 Hz each)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.track_pub = self.create_publisher(OrderTrack, 'order_tracks', 100)
@@ -56,6 +60,7 @@ class AnalysisNode(Node):
         self.create_subscription(JointState, 'joint_states', self._on_joints, 1000)
 
     def _on_joints(self, msg):
+        self.received += 1
         t_ns = stamp_ns(msg.header.stamp)
         try:
             i = msg.name.index(self.joint)
@@ -73,15 +78,22 @@ class AnalysisNode(Node):
             return
         if self.last_stamp_ns is not None and t_ns < self.last_stamp_ns:
             self.last_report_ns.clear()
+            self.angle_offset = 0.0
             self._report('jump', OK, 'time jumped back: tracking restarted', msg.header.stamp)
+        elif self.last_angle is not None and angle < self.last_angle - math.pi:
+            # A position that wraps (at 2 pi or 4 pi) while time goes on: unwrapped here.
+            self.angle_offset += 2.0 * math.pi * round((self.last_angle - angle) / (2.0 * math.pi))
         self.last_stamp_ns = t_ns
-        for estimate in self.tracker.feed(t_ns * 1e-9, angle, value):
+        self.last_angle = angle
+        for estimate in self.tracker.feed_sample(t_ns * 1e-9, float(angle) + self.angle_offset, float(value)):
             if not estimate.speed >= self.min_speed:
                 self.slow += 1
                 self._report('slow', WARN, f'{self.signal}: window at {estimate.speed / RPM:.0f} rpm, below '
                                            f'min_speed_rpm: not published', msg.header.stamp)
                 continue
             self.track_pub.publish(self._message(estimate))
+            self.tracks += 1
+        self._report('status', OK, 'tracking', msg.header.stamp)
 
     def _on_set_parameters(self, parameters):
         for parameter in parameters:
@@ -90,15 +102,21 @@ class AnalysisNode(Node):
         return SetParametersResult(successful=True)
 
     def _report(self, problem, level, message, stamp):
-        """A diagnostic, at most once per second of sim time for each kind of problem."""
+        """A diagnostic, at most once per second of sim time for each kind of problem (and
+        for the status with the counts)."""
         t_ns = stamp_ns(stamp)
         last = self.last_report_ns.get(problem)
         if last is not None and 0 <= t_ns - last < 1_000_000_000:
             return
         self.last_report_ns[problem] = t_ns
         self.diagnostics_pub.publish(diagnostic(
-            self, level, message, {'skipped': self.skipped, 'invalid': self.invalid, 'slow_windows': self.slow},
-            stamp=stamp))
+            self, level, message, {'received': self.received, 'tracks': self.tracks, 'skipped': self.skipped,
+                                   'invalid': self.invalid, 'slow_windows': self.slow}, stamp=stamp))
+
+    def destroy_node(self):
+        self.get_logger().info(f'{self.received} samples received, {self.tracks} order tracks published, '
+                               f'{self.skipped} skipped, {self.invalid} invalid, {self.slow} slow windows')
+        return super().destroy_node()
 
     def _message(self, e):
         msg = OrderTrack(signal=self.signal, unit=UNITS[self.field], speed=e.speed, window_angle=e.window_angle,

@@ -51,13 +51,16 @@ def orders(args):
                            cut['amplitude_uncertainty']):
                 writer.writerow([cut['order'], *row])
     (out / 'orders.json').write_text(json.dumps(result))
-    from .plots import order_cuts_plot, order_map_plot
+    from .plots import campbell_plot, order_cuts_plot, order_map_plot
     unit = {'position': 'rad', 'velocity': 'rad/s', 'effort': 'N m'}[args.field]
     amplitudes = np.array([[e.amplitudes[index[k]] for k in map_orders.tolist()] for e in estimates])
     order_map_plot(np.array(speed_rpm), map_orders, amplitudes, f'{args.topic} {args.joint} {args.field}', unit,
                    out / 'map.png')
+    campbell_plot(np.array(speed_rpm), map_orders, amplitudes, f'{args.topic} {args.joint} {args.field}', unit,
+                  out / 'campbell.png', line_orders=[float(k) for k in args.orders])
     order_cuts_plot(result['orders'], f'{args.topic} {args.joint} {args.field}', unit, out / 'cuts.png')
-    result['files'] = [str(out / name) for name in ('orders.csv', 'orders.json', 'map.png', 'cuts.png')]
+    result['files'] = [str(out / name) for name in ('orders.csv', 'orders.json', 'map.png', 'campbell.png',
+                                                    'cuts.png')]
     if args.json:
         print(json.dumps(result))
     else:

@@ -1,5 +1,6 @@
 """Signals out of rosbag2 recordings (MCAP or sqlite3), read with ``rosbags``: any bag with
 ``sensor_msgs/JointState``, not only kdf's own topics."""
+import contextlib
 import math
 from pathlib import Path
 
@@ -14,20 +15,10 @@ def read_joint_signal(bag, topic, joint, field, angle_joint=None, progress=None)
     ``field`` of ``joint``, the angle the position of ``angle_joint`` (default: ``joint``),
     counted from the first sample's cycle start and unwrapped. Times are the header stamps
     (the bag's receive times where a stamp is zero). InputError for anything the bag lacks."""
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
     if field not in FIELDS:
         raise InputError('--field', f'{field!r} is not one of {", ".join(FIELDS)}')
-    path = Path(bag)
-    if not path.exists():
-        raise InputError('BAG', f'{bag} does not exist')
     angle_joint = angle_joint or joint
-    try:
-        reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
-        reader.open()
-    except Exception as error:  # rosbags raises several kinds for broken bags
-        raise InputError('BAG', f'{bag} cannot be read as a rosbag2: {_reason(error)}') from None
-    try:
+    with reading(bag) as reader:
         connections = [c for c in reader.connections if c.topic == topic]
         if not connections:
             topics = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
@@ -52,12 +43,6 @@ def read_joint_signal(bag, topic, joint, field, angle_joint=None, progress=None)
                 progress(done, total)
         if progress:
             progress(total, total)
-    except InputError:
-        raise
-    except Exception as error:
-        raise InputError('BAG', f'{bag} is damaged: {_reason(error)}') from None
-    finally:
-        reader.close()
     if len(times) < 2:
         raise InputError('--joint', f'{topic} has no {field} of {joint!r} with a position of {angle_joint!r} '
                                     f'({len(times)} samples)')
@@ -68,6 +53,63 @@ def read_joint_signal(bag, topic, joint, field, angle_joint=None, progress=None)
     a = np.unwrap(a, period=2 * math.pi)
     a = a - 4 * math.pi * math.floor(a[0] / (4 * math.pi))
     return t, a, x
+
+
+def open_bag(bag):
+    """An open rosbags AnyReader of ``bag`` (a rosbag2 folder or file); InputError naming the
+    bag if it does not exist or cannot be read."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+    path = Path(bag)
+    if not path.exists():
+        raise InputError('BAG', f'{bag} does not exist')
+    try:
+        reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
+        reader.open()
+    except Exception as error:  # rosbags raises several kinds for broken bags
+        raise InputError('BAG', f'{bag} cannot be read as a rosbag2: {_reason(error)}') from None
+    return reader
+
+
+def bag_topics(bag, topics=None):
+    """{topic: message type} of the bag's topics that hold messages (only ``topics`` if
+    given); InputError for a requested topic the bag lacks or a bag without messages."""
+    with reading(bag) as reader:
+        held = {c.topic: c.msgtype for c in reader.connections if c.msgcount > 0}
+        duration = (reader.end_time - reader.start_time) * 1e-9 if held else 0.0
+    if topics:
+        missing = [t for t in topics if t not in held]
+        if missing:
+            raise InputError('--topics', f'{", ".join(missing)} not in {bag} with messages '
+                                         f'(topics: {", ".join(sorted(held)) or "none"})')
+        held = {t: held[t] for t in topics}
+    if not held:
+        raise InputError('BAG', f'{bag} holds no messages')
+    return held, duration
+
+
+def raw_messages(bag, topics):
+    """(receive time ns, topic, CDR bytes) of ``topics`` in time order, streamed; InputError
+    if the bag turns out damaged on the way."""
+    with reading(bag) as reader:
+        connections = [c for c in reader.connections if c.topic in topics]
+        for connection, bag_time, raw in reader.messages(connections=connections):
+            yield bag_time, connection.topic, bytes(raw)
+
+
+@contextlib.contextmanager
+def reading(bag):
+    """An open reader of ``bag`` (``open_bag``), closed on leaving; anything rosbags raises
+    on the way becomes an InputError saying the bag is damaged."""
+    reader = open_bag(bag)
+    try:
+        yield reader
+    except (InputError, GeneratorExit):
+        raise
+    except Exception as error:
+        raise InputError('BAG', f'{bag} is damaged: {_reason(error)}') from None
+    finally:
+        reader.close()
 
 
 def _reason(error):

@@ -56,6 +56,25 @@ def bench_orders(quick):
         seconds = _best(run, 1)
         rows.append({'name': f'order tracking, 2 orders, chunks of {chunk}', 'figure': n * 2 / seconds / 1e6,
                      'unit': 'M samples x orders / s', 'target': '>= 1'})
+    # The live node: one sample per message; and the compute latency of a window at 600 rpm
+    # and 10 kHz (2000 samples a window): from the sample that completes it to the estimate.
+    tracker = OrderTracker([1.5, 3.0], hop_angle=2 * math.pi)
+    m = n // 5
+    started = time.perf_counter()
+    for ti, ai, xi in zip(t[:m].tolist(), angle[:m].tolist(), value[:m].tolist()):
+        tracker.feed_sample(ti, ai, xi)
+    per_sample = (time.perf_counter() - started) / m
+    rows.append({'name': 'order tracking, 2 orders, one sample at a time (live)', 'figure': per_sample * 1e6,
+                 'unit': 'us / sample', 'target': '-'})
+    slow = 600 * math.pi / 30 * t
+    tracker = OrderTracker([1.5, 3.0], hop_angle=2 * math.pi)
+    delays = []
+    for ti, ai, xi in zip(t[:m].tolist(), slow[:m].tolist(), np.cos(1.5 * slow[:m]).tolist()):
+        started = time.perf_counter()
+        if tracker.feed_sample(ti, ai, xi):
+            delays.append(time.perf_counter() - started)
+    rows.append({'name': 'order estimate compute latency, 600 rpm, 10 kHz, median', 'figure': float(np.median(delays)) * 1e3,
+                 'unit': 'ms', 'target': '<< 100 (half window)'})
     return rows
 
 

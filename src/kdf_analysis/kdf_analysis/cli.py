@@ -15,6 +15,7 @@ NODES = {
     'sim': ('kdf_sim.sim_node', 'SimNode'),
     'control': ('kdf_control.control_node', 'ControlNode'),
     'analysis': ('kdf_analysis.analysis_node', 'AnalysisNode'),
+    'replay': ('kdf_analysis.replay_node', 'ReplayNode'),
 }
 
 
@@ -126,6 +127,32 @@ def build_parser():
     orders.add_argument('--json', action='store_true', help='print the result as one JSON object')
     orders.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
 
+    accuracy = commands.add_parser(
+        'accuracy', help='accuracy of the order tracking on synthetic records with known truth',
+        description='Runs the accuracy cases of the order tracker (noise, run-ups, an amplitude step, close '
+                    'orders, encoder errors, a resonance) and prints per case and order the amplitude and phase '
+                    'error against the Cramer-Rao bound of the window and the latency of a step.')
+    accuracy.add_argument('--seed', type=int, default=1, help='seed of the noise (default 1)')
+    accuracy.add_argument('--json', action='store_true', help='print the results as one JSON object')
+    accuracy.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
+
+    replay = commands.add_parser(
+        'replay', help='publish a recorded bag into the live graph, with /clock from the bag time',
+        description='Publishes the messages of a rosbag2 (MCAP or sqlite3) on their recorded topics, paced by '
+                    'their recorded times: --rate 1 as recorded, 2 twice as fast, 0 as fast as possible. '
+                    '/clock follows the bag time (a bag with /clock replays its own). Ends at the end of the '
+                    'bag unless --loop. Extra ROS arguments after --ros-args.')
+    replay.add_argument('bag', metavar='BAG', help='the bag folder (or file)')
+    replay.add_argument('--rate', type=float, default=1.0, help='bag seconds per wall second (default 1; 0: as '
+                                                                'fast as possible)')
+    replay.add_argument('--loop', action='store_true', help='start again at the end (time jumps back)')
+    replay.add_argument('--topics', nargs='+', default=[], help='replay only these topics (default all)')
+    replay.add_argument('--clock-rate', type=float, default=1000.0, metavar='HZ',
+                        help='/clock messages per second of bag time (default 1000)')
+    replay.add_argument('--wait-subscribers', type=int, default=0, metavar='N',
+                        help='start once every replayed topic has N subscribers (default 0: at once)')
+    replay.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
+
     bench = commands.add_parser('bench', help='measure the speed figures of kdf on this machine',
                                 description='Runs every benchmark and prints one table: what was measured, the '
                                             'figure, the target, and a baseline measured in the same run.')
@@ -207,6 +234,28 @@ def command_node(args, ros):
     return run_node(getattr(importlib.import_module(module), name), [f'kdf-{args.name}'] + ros)
 
 
+def command_replay(args, ros):
+    from kdf_sim.rosutil import run_node
+    from rclpy.parameter import Parameter
+    from kdf_sim.validation import in_range
+
+    from .bags import bag_topics
+    from .replay_node import ReplayNode, message_class
+    in_range('--rate', args.rate, 0.0, 1000.0)
+    in_range('--clock-rate', args.clock_rate, 1.0, 1e6)
+    # The bag is checked before ROS starts: a broken one is one line and exit 2.
+    types, _ = bag_topics(args.bag, args.topics)
+    for kind in types.values():
+        message_class(kind)
+    overrides = [Parameter('bag', value=str(args.bag)), Parameter('rate', value=float(args.rate)),
+                 Parameter('clock_rate', value=float(args.clock_rate)), Parameter('loop', value=args.loop), Parameter('progress', value=not args.no_progress),
+                 Parameter('wait_subscribers', value=int(in_range('--wait-subscribers', args.wait_subscribers, 0,
+                                                                  100)))]
+    if args.topics:
+        overrides.append(Parameter('topics', value=list(args.topics)))
+    return run_node(lambda: ReplayNode(parameter_overrides=overrides), ['kdf-replay'] + ros)
+
+
 def command_orders(args, ros):
     from . import bag_cli
     return bag_cli.orders(args)
@@ -232,6 +281,20 @@ def command_table(args, ros):
     return design_cli.table(args)
 
 
+def command_accuracy(args, ros):
+    from kdf_sim.progress import Progress
+
+    from . import accuracy
+    bar = Progress('kdf accuracy', len(accuracy.CASES), 'cases', enabled=not args.no_progress)
+    results = accuracy.run(args.seed, bar.update)
+    bar.close()
+    if args.json:
+        print(json.dumps({'sigmas': accuracy.SIGMAS, 'cases': results}))
+    else:
+        print(accuracy.format_results(results))
+    return 0
+
+
 def command_bench(args, ros):
     import platform
 
@@ -250,8 +313,8 @@ def command_bench(args, ros):
     return 0
 
 
-COMMANDS = {'run': command_run, 'bench': command_bench, 'transfer': command_transfer, 'synth': command_synth, 'table': command_table,
-            'sweep': command_sweep, 'orders': command_orders,
+COMMANDS = {'run': command_run, 'accuracy': command_accuracy, 'bench': command_bench, 'transfer': command_transfer, 'synth': command_synth, 'table': command_table,
+            'sweep': command_sweep, 'orders': command_orders, 'replay': command_replay,
             'node': command_node}
 
 

@@ -16,9 +16,10 @@ from kdf_sim.validation import InputError, in_range, positive
 
 @dataclass
 class OrderEstimate:
-    """Orders of one window. ``time`` (s) and ``speed`` (rad/s) are those the estimate is
-    valid for: the window centre and the mean speed over the window."""
+    """Orders of one window. ``time`` (s), ``angle`` (rad) and ``speed`` (rad/s) are those
+    the estimate is valid for: the window centre and the mean speed over the window."""
     time: float
+    angle: float
     speed: float
     window_angle: float
     window_duration: float
@@ -64,16 +65,25 @@ class OrderTracker:
         keep = np.isfinite(t) & np.isfinite(a) & np.isfinite(x)
         estimates = []
         for ti, ai, xi in zip(t[keep].tolist(), a[keep].tolist(), x[keep].tolist()):
-            if self._t and (ti <= self._t[-1] or ai < self._a[-1] or ai - self._a[-1] > self.window_angle):
-                self.reset()
-            if self._start is None:
-                self._start = math.ceil(ai / self.hop_angle) * self.hop_angle
-            self._t.append(ti)
-            self._a.append(ai)
-            self._x.append(xi)
-            if ai >= self._start + self.window_angle:
+            if self._push(ti, ai, xi):
                 estimates.extend(self._complete_windows())
         return estimates
+
+    def feed_sample(self, time, angle, value):
+        """One sample (finite floats, as a live message brings them): the estimates of the
+        windows it completes. The same as ``feed`` of one sample, without its array overhead."""
+        return self._complete_windows() if self._push(time, angle, value) else []
+
+    def _push(self, ti, ai, xi):
+        """Stores one sample; True if it completes a window."""
+        if self._t and (ti <= self._t[-1] or ai < self._a[-1] or ai - self._a[-1] > self.window_angle):
+            self.reset()
+        if self._start is None:
+            self._start = math.ceil(ai / self.hop_angle) * self.hop_angle
+        self._t.append(ti)
+        self._a.append(ai)
+        self._x.append(xi)
+        return ai >= self._start + self.window_angle
 
     def _complete_windows(self):
         estimates = []
@@ -146,7 +156,7 @@ def window_orders(t, a, x, start, end, orders, trend=0.0):
     duration = times[-1] - times[0]
     fluctuation = np.sum(((x0 - mean) ** 2 + (x0 - mean) * slope * h + (slope * h) ** 2 / 3.0) * h) / width
     return OrderEstimate(
-        time=float(np.interp(centre, angles, times)), speed=width / duration if duration > 0 else math.nan,
+        time=float(np.interp(centre, angles, times)), angle=centre, speed=width / duration if duration > 0 else math.nan,
         window_angle=width, window_duration=duration, orders=orders.copy(), amplitudes=amplitudes,
         phases=phases, amplitude_uncertainties=np.full(orders.shape, amplitude_sd),
         # A phase is no better known than the whole circle: an absent order's is pi.

@@ -155,8 +155,8 @@ def runup_plot(controlled, baseline, summary, path):
 
 
 def order_map_plot(speed_rpm, orders, amplitudes, title, unit, path):
-    """Order map: order against speed, colour = amplitude; engine-order lines of a Campbell
-    view would be the vertical lines of constant order here."""
+    """Order map: order against speed, colour = amplitude (engine orders are the vertical
+    lines of constant order here; campbell_plot shows them against frequency)."""
     import numpy as np
     figure, axis = plt.subplots(figsize=(8, 5))
     order = np.argsort(speed_rpm)
@@ -165,6 +165,38 @@ def order_map_plot(speed_rpm, orders, amplitudes, title, unit, path):
     axis.set_xlabel('order')
     axis.set_ylabel('speed (rpm)')
     axis.set_title(f'order map: {title}')
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def campbell_plot(speed_rpm, orders, amplitudes, title, unit, path, line_orders=(), modes=None):
+    """Campbell view: frequency against speed, each tracked order a track of dots coloured by
+    amplitude, engine-order lines ``f = k n / 60`` for ``line_orders``, and eigenfrequencies:
+    ``modes`` is ``(speed_rpm[], eigenfrequencies_hz[speed][mode])`` or None."""
+    import numpy as np
+    figure, axis = plt.subplots(figsize=(8, 5))
+    speed_rpm = np.asarray(speed_rpm, dtype=float)
+    frequency = np.asarray(orders, dtype=float)[None, :] * speed_rpm[:, None] / 60.0
+    amplitudes = np.asarray(amplitudes, dtype=float)
+    dots = axis.scatter(np.repeat(speed_rpm, len(orders)), frequency.ravel(), c=amplitudes.ravel(), s=6,
+                        cmap='viridis')
+    figure.colorbar(dots, ax=axis, label=f'amplitude ({unit})')
+    span = np.array([0.0, speed_rpm.max()]) if speed_rpm.size else np.array([0.0, 1.0])
+    for k in line_orders:
+        axis.plot(span, k * span / 60.0, 'k-', linewidth=0.7, alpha=0.5)
+        axis.annotate(f'{k:g}', (span[1], k * span[1] / 60.0), fontsize=8, alpha=0.7)
+    if modes is not None:
+        mode_speed, eigenfrequencies = (np.asarray(m, dtype=float) for m in modes)
+        for j in range(eigenfrequencies.shape[1]):
+            axis.plot(mode_speed, eigenfrequencies[:, j], 'r--', linewidth=1.0,
+                      label='eigenfrequencies' if j == 0 else None)
+        axis.legend(loc='upper left')
+    axis.set_xlim(span)
+    axis.set_ylim(0.0, float(frequency.max()) * 1.05 if frequency.size else 1.0)
+    axis.set_xlabel('speed (rpm)')
+    axis.set_ylabel('frequency (Hz)')
+    axis.set_title(f'Campbell view: {title}')
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)

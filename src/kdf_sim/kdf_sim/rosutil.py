@@ -11,7 +11,9 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.exceptions import ParameterException
 from rclpy.parameter import Parameter
+from rclpy.clock import Clock, ClockType
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 
@@ -65,6 +67,30 @@ DOUBLE_ARRAY = ParameterType.PARAMETER_DOUBLE_ARRAY
 DRAIN_TIME = 0.3  # s of wall time for messages in flight after the end
 
 
+SLICE = 0.02  # s of wall time the executor runs callbacks before the loop looks at its flags
+
+
+class Slicer:
+    """Runs an events executor in slices of SLICE s of wall time. Inside a slice the executor
+    dispatches in its own loop: one spin_once per message costs a return to Python each
+    (measured: a 10 kHz stream lost a tenth of its messages that way). A slice ends when a
+    steady-clock timer completes its future (the executor's own timeout is not kept while
+    work keeps arriving: measured, a paced sim never returned) or when ``end()`` is called."""
+
+    def __init__(self, executor, node):
+        self.executor = executor
+        self.future = Future()
+        self.timer = node.create_timer(SLICE, self.end, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def end(self):
+        if not self.future.done():
+            self.future.set_result(None)
+
+    def run(self):
+        self.future = Future()
+        self.executor.spin_until_future_complete(self.future, timeout_sec=10 * SLICE)
+
+
 def spin(nodes_factory, args=None, done=None, tick=None, finish=None):
     """Initialises rclpy with ``args`` (ROS arguments included), builds the nodes, spins
     them in one executor until ``done(nodes)`` is true or the process is interrupted
@@ -77,7 +103,13 @@ def spin(nodes_factory, args=None, done=None, tick=None, finish=None):
     # Ctrl-C and SIGTERM only raise a flag that the loop reads between callbacks: rclpy's
     # own handlers would shut the context down under a callback that is publishing.
     stop = []
-    previous = {sig: signal.signal(sig, lambda *_: stop.append(True)) for sig in (signal.SIGINT, signal.SIGTERM)}
+    slicer = []
+
+    def on_signal(*_):
+        stop.append(True)
+        if slicer:
+            slicer[0].end()
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     # The events executor turns a lockstep graph over about five times faster than the
     # SingleThreadedExecutor on this machine (measured: kdf run, 1 kHz of sim time).
@@ -88,13 +120,14 @@ def spin(nodes_factory, args=None, done=None, tick=None, finish=None):
         nodes = nodes_factory()
         for node in nodes:
             executor.add_node(node)
+        slicer.append(Slicer(executor, nodes[0]))
         while rclpy.ok() and not stop and not (done is not None and done(nodes)):
-            executor.spin_once(timeout_sec=0.1)
+            slicer[0].run()
             if tick is not None:
                 tick(nodes)
         drain_until = time.monotonic() + DRAIN_TIME
         while rclpy.ok() and not stop and time.monotonic() < drain_until:
-            executor.spin_once(timeout_sec=0.05)
+            slicer[0].run()
         interrupted = bool(stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         interrupted = True
