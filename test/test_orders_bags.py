@@ -35,6 +35,22 @@ def test_orders_of_a_bag_match_the_truth(tmp_path, storage, wrap):
     assert 'kdf orders: tracking' in result.stderr
 
 
+def test_the_angle_may_come_from_a_speed_signal(tmp_path):
+    bag = write_bag(tmp_path / 'bag', StoragePlugin.MCAP, seconds=3.0, rate=5000.0)
+    result = run_kdf(['orders', str(bag), '--joint', 'crankshaft', '--field', 'velocity', '--angle-from-speed',
+                      '--json', '--out', str(tmp_path / 'out'), '--no-progress'])
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert data['angle_from_speed'] is True
+    for cut in data['orders']:
+        amplitude, phase = TRUTH[cut['order']]
+        # The integrated speed carries its own orders: the 1.5th order of 2 rad/s puts a ripple
+        # of d = 2 / (1.5 w) <= 0.0106 rad into the angle, which modulates that order into the
+        # 3rd by 2 * 1.5 d / 2 <= 0.016 (a true effect of a speed-derived angle).
+        assert np.allclose(cut['amplitude'], amplitude, atol=0.02)
+        assert np.allclose(np.angle(np.exp(1j * (np.array(cut['phase_rad']) - phase))), 0.0, atol=0.03)
+
+
 def test_the_angle_may_come_from_another_joint_and_bad_input_is_one_line(tmp_path):
     bag = write_bag(tmp_path / 'bag', StoragePlugin.MCAP, seconds=1.0)
     ok = run_kdf(['orders', str(bag), '--joint', 'gearbox_input', '--angle-joint', 'crankshaft', '--json',

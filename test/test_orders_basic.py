@@ -89,3 +89,31 @@ def test_a_rising_trend_does_not_leak_into_the_orders():
     assert 2 * slope / 1.5 > 0.5
     for e in estimates:
         assert e.amplitudes == pytest.approx([2.0, 0.7], abs=0.02)
+
+
+def test_angle_from_a_speed_signal_streams_and_tracks_like_the_angle():
+    from kdf_analysis.orders import SpeedAngle
+    t = np.arange(0.0, 3.0, 1e-4)
+    w0, rise = 120.0, 40.0  # rad/s and rad/s^2: the trapezoid rule is exact for a linear speed
+    speed = w0 + rise * t
+    true = w0 * t + 0.5 * rise * t ** 2
+    batch = SpeedAngle().feed(t, speed)
+    assert batch == pytest.approx(true, abs=1e-9)
+    streamed = SpeedAngle()
+    chunks = [streamed.feed(t[i:i + 777], speed[i:i + 777]) for i in range(0, t.size, 777)]
+    assert np.array_equal(np.concatenate(chunks), batch)
+    value = signal(true)
+    from_speed = OrderTracker([1.5, 3.0]).feed(t, batch, value)
+    from_angle = OrderTracker([1.5, 3.0]).feed(t, true, value)
+    assert len(from_speed) == len(from_angle) > 10
+    for a, b in zip(from_speed, from_angle):
+        assert a.amplitudes == pytest.approx(b.amplitudes, abs=1e-6)
+        assert a.phases == pytest.approx(b.phases, abs=1e-6)
+
+
+def test_angle_from_speed_skips_nan_and_restarts_when_time_goes_back():
+    from kdf_analysis.orders import SpeedAngle
+    integrate = SpeedAngle()
+    angles = integrate.feed([0.0, 1.0, 2.0, 3.0], [1.0, math.nan, 1.0, 3.0])
+    assert np.isnan(angles[1]) and angles[2] == pytest.approx(2.0) and angles[3] == pytest.approx(4.0)
+    assert integrate.feed_sample(0.5, 2.0) == 0.0

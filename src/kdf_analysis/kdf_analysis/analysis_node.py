@@ -11,7 +11,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from .orders import OrderTracker
+from .orders import OrderTracker, SpeedAngle
 
 UNITS = {'position': 'rad', 'velocity': 'rad/s', 'effort': 'N m'}
 
@@ -28,6 +28,9 @@ class AnalysisNode(Node):
         self.angle_joint = self.declare_parameter(
             'angle_joint', '', descriptor('Joint whose position is the shaft angle (empty: the tracked joint)',
                                           read_only=True)).value or self.joint
+        self.angle_from_speed = self.declare_parameter(
+            'angle_from_speed', False, descriptor('Integrate the angle joint\'s velocity for the shaft angle (no '
+                                                  'position; phases refer to the first sample)', read_only=True)).value
         orders = self.declare_parameter(
             'orders', [1.5, 3.0], descriptor('Tracked orders (1)', read_only=True, kind=DOUBLE_ARRAY)).value
         window = self.declare_parameter(
@@ -44,6 +47,7 @@ class AnalysisNode(Node):
         if self.field not in UNITS:
             raise InputError('field', f'{self.field!r} is not one of {sorted(UNITS)}')
         self.tracker = OrderTracker(list(orders), window, min(hop, window))
+        self.speed_angle = SpeedAngle()
         self.signal = f'joint_states/{self.joint}/{self.field}'
         self.received = 0
         self.tracks = 0
@@ -66,7 +70,7 @@ class AnalysisNode(Node):
             i = msg.name.index(self.joint)
             j = msg.name.index(self.angle_joint)
             value = getattr(msg, self.field)[i]
-            angle = msg.position[j]
+            angle = (msg.velocity if self.angle_from_speed else msg.position)[j]
         except (ValueError, IndexError):
             self.skipped += 1
             self._report('missing', WARN, f'joint_states without {self.field} of {self.joint!r} and position of '
@@ -76,6 +80,8 @@ class AnalysisNode(Node):
             self.invalid += 1
             self._report('invalid', WARN, f'{self.signal}: a NaN or infinite sample skipped', msg.header.stamp)
             return
+        if self.angle_from_speed:
+            angle = self.speed_angle.feed_sample(t_ns * 1e-9, angle)
         if self.last_stamp_ns is not None and t_ns < self.last_stamp_ns:
             self.last_report_ns.clear()
             self.angle_offset = 0.0

@@ -18,7 +18,8 @@ def orders(args):
         in_range(f'--orders[{i}]', k, 0.0, 1000.0, low_open=True)
     max_order = in_range('--map-max-order', args.map_max_order, 0.5, 200.0)
     reading = Progress('kdf orders: reading', 1, 'messages', enabled=not args.no_progress)
-    t, a, x = read_joint_signal(args.bag, args.topic, args.joint, args.field, args.angle_joint, reading.update)
+    t, a, x = read_joint_signal(args.bag, args.topic, args.joint, args.field, args.angle_joint, reading.update,
+                                args.angle_from_speed)
     reading.close()
     map_orders = np.arange(0.5, max_order + 0.25, 0.5)
     tracked = sorted(set(float(k) for k in args.orders) | set(map_orders.tolist()))
@@ -32,7 +33,8 @@ def orders(args):
     index = {k: tracked.index(k) for k in tracked}
     result = {
         'bag': str(args.bag), 'topic': args.topic, 'joint': args.joint, 'field': args.field,
-        'angle_joint': args.angle_joint or args.joint, 'samples': int(len(t)), 'windows': len(estimates),
+        'angle_joint': args.angle_joint or args.joint, 'angle_from_speed': args.angle_from_speed,
+        'samples': int(len(t)), 'windows': len(estimates),
         'window_angle': args.window_angle, 'hop_angle': args.hop_angle,
         'orders': [{'order': float(k), 'time_s': [e.time for e in estimates], 'speed_rpm': speed_rpm,
                     'amplitude': [float(e.amplitudes[index[float(k)]]) for e in estimates],

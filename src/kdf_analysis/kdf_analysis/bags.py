@@ -7,14 +7,18 @@ from pathlib import Path
 import numpy as np
 from kdf_sim.validation import InputError
 
+from .orders import SpeedAngle
+
 FIELDS = ('position', 'velocity', 'effort')
 
 
-def read_joint_signal(bag, topic, joint, field, angle_joint=None, progress=None):
+def read_joint_signal(bag, topic, joint, field, angle_joint=None, progress=None, angle_from_speed=False):
     """(time s, shaft angle rad, value) arrays from a JointState topic: the value is the
     ``field`` of ``joint``, the angle the position of ``angle_joint`` (default: ``joint``),
-    counted from the first sample's cycle start and unwrapped. Times are the header stamps
-    (the bag's receive times where a stamp is zero). InputError for anything the bag lacks."""
+    counted from the first sample's cycle start and unwrapped; with ``angle_from_speed`` the
+    angle is that joint's velocity integrated over time (from 0 at the first sample). Times
+    are the header stamps (the bag's receive times where a stamp is zero). InputError for
+    anything the bag lacks."""
     if field not in FIELDS:
         raise InputError('--field', f'{field!r} is not one of {", ".join(FIELDS)}')
     angle_joint = angle_joint or joint
@@ -32,7 +36,8 @@ def read_joint_signal(bag, topic, joint, field, angle_joint=None, progress=None)
             names = list(msg.name)
             try:
                 i, j = names.index(joint), names.index(angle_joint)
-                value, angle = getattr(msg, field)[i], msg.position[j]
+                value = getattr(msg, field)[i]
+                angle = (msg.velocity if angle_from_speed else msg.position)[j]
             except (ValueError, IndexError):
                 continue
             stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
@@ -44,11 +49,14 @@ def read_joint_signal(bag, topic, joint, field, angle_joint=None, progress=None)
         if progress:
             progress(total, total)
     if len(times) < 2:
-        raise InputError('--joint', f'{topic} has no {field} of {joint!r} with a position of {angle_joint!r} '
+        raise InputError('--joint', f'{topic} has no {field} of {joint!r} with a '
+                                    f'{"velocity" if angle_from_speed else "position"} of {angle_joint!r} '
                                     f'({len(times)} samples)')
     t, a, x = (np.asarray(v, dtype=float) for v in (times, angles, values))
     order = np.argsort(t, kind='stable')
     t, a, x = t[order], a[order], x[order]
+    if angle_from_speed:
+        return t, SpeedAngle().feed(t, a), x
     # Unwrap a position that wraps (at 2 pi or 4 pi), then count from the first cycle start.
     a = np.unwrap(a, period=2 * math.pi)
     a = a - 4 * math.pi * math.floor(a[0] / (4 * math.pi))

@@ -117,6 +117,9 @@ def build_parser():
     orders.add_argument('--joint', default='crankshaft', help='joint whose signal is tracked (default crankshaft)')
     orders.add_argument('--field', default='velocity', help='position, velocity or effort (default velocity)')
     orders.add_argument('--angle-joint', help='joint whose position is the shaft angle (default: --joint)')
+    orders.add_argument('--angle-from-speed', action='store_true',
+                        help='integrate the angle joint\'s velocity for the angle (a record without angles; phases '
+                             'then refer to the first sample)')
     orders.add_argument('--orders', nargs='+', type=float, default=[1.5, 3.0], help='orders (default 1.5 3)')
     orders.add_argument('--window-angle', type=float, default=4 * 3.141592653589793,
                         help='window in shaft angle (rad; default 4 pi, one four-stroke cycle)')

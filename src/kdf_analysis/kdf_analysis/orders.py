@@ -105,6 +105,35 @@ class OrderTracker:
         return estimates
 
 
+class SpeedAngle:
+    """Shaft angle from a speed signal, for records without an angle: the speed (rad/s)
+    integrated over time by the trapezoid rule, fed in chunks of any size or one sample at a
+    time (the same angles as one batch). The angle starts at ``start`` (rad) at the first
+    sample, so phases refer to that instant, not to a cycle start. Samples with a time or
+    speed that is not finite get a NaN angle and are left out of the integral; a time going
+    back restarts it."""
+
+    def __init__(self, start=0.0):
+        self.start = start
+        self._last = None  # (time, speed, angle) of the last sample integrated
+
+    def feed_sample(self, time, speed):
+        if not (math.isfinite(time) and math.isfinite(speed)):
+            return math.nan
+        if self._last is None or time <= self._last[0]:
+            angle = self.start
+        else:
+            t0, w0, a0 = self._last
+            angle = a0 + (time - t0) * 0.5 * (w0 + speed)
+        self._last = (time, speed, angle)
+        return angle
+
+    def feed(self, time, speed):
+        t = np.atleast_1d(np.asarray(time, dtype=float))
+        w = np.atleast_1d(np.asarray(speed, dtype=float))
+        return np.array([self.feed_sample(ti, wi) for ti, wi in zip(t.tolist(), w.tolist())])
+
+
 def _clip(t, a, x, start, end):
     """The samples over [start, end] with exact edges: signal and time interpolated there."""
     i0 = int(np.searchsorted(a, start, side='right')) - 1
