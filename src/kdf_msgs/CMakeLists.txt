@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ActuatorCommand.msg"
   "msg/ActuatorState.msg"
   "msg/OrderTrack.msg"
+  "msg/RigMeasurement.msg"
   DEPENDENCIES builtin_interfaces std_msgs
 )
 

@@ -156,6 +156,61 @@ def build_parser():
                         help='start once every replayed topic has N subscribers (default 0: at once)')
     replay.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
 
+    rig = commands.add_parser(
+        'rig', help='run the test-rig model and record it as a rosbag2 (or print its modes)',
+        description='Runs the rig model (motor and stand flywheel under speed control, coupling, the mechanism with '
+                    'backlash) at a speed or over a speed ramp and records what the rig measures into a rosbag2 '
+                    '(/joint_states, /rig/measurements). Default: 2 s at 600 rpm, then 600 -> 1500 rpm in 8 s, '
+                    'e = 4 mm. With --modes: the eigenfrequencies and a Campbell diagram instead.')
+    rig.add_argument('--speed-rpm', type=float, help='a constant speed (rpm); with --modes the speed of the '
+                                                     'linearisation (default 600)')
+    rig.add_argument('--ramp', nargs=2, type=float, metavar=('START', 'STOP'), help='a ramp (rpm; default 600 1500)')
+    rig.add_argument('--hold', type=float, help='s at the ramp\'s start speed first (default 2)')
+    rig.add_argument('--ramp-time', type=float, default=8.0, help='s of the ramp (default 8)')
+    rig.add_argument('--duration', type=float, help='s of recording (default: hold + ramp, or 2 at a constant speed)')
+    rig.add_argument('--eccentricity', type=float, help='m (default 0.004)')
+    rig.add_argument('--phase', type=float, help='rad: center gear angle (default 0)')
+    rig.add_argument('--params', metavar='FILE.yaml', help='rig parameters (a rig: section; kdf estimate writes one)')
+    rig.add_argument('--bag', default='kdf-rig-bag', help='the new bag folder (default kdf-rig-bag)')
+    rig.add_argument('--storage', default='mcap', help='mcap (default) or sqlite3')
+    rig.add_argument('--noise', action='store_true', help='add sensor noise (torque 0.3 N m, rod force 15 N, '
+                                                          'acceleration 0.2 rad/s^2, one sigma)')
+    rig.add_argument('--seed', type=int, default=0, help='seed of the noise (default 0)')
+    rig.add_argument('--sample-rate', type=float, default=5000.0, help='Hz (default 5000)')
+    rig.add_argument('--step', type=float, default=5e-5, help='integrator step, s (default 5e-5)')
+    rig.add_argument('--settle', type=float, default=1.0, help='s run before the recording starts (default 1)')
+    rig.add_argument('--modes', action='store_true', help='print the eigenfrequencies and write the Campbell diagram')
+    rig.add_argument('--campbell', default='kdf-rig-campbell.png', help='Campbell PNG of --modes')
+    rig.add_argument('--json', action='store_true', help='print the result as one JSON object')
+    rig.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
+
+    estimate = commands.add_parser(
+        'estimate', help='fit rig parameters to a rig recording',
+        description='Fits chosen rig parameters within physical bounds to a recording (a bag with /rig/measurements) '
+                    'on the torque trace at the start speed and the 1.5th and 3rd order over the ramp; prints the '
+                    'estimates with 95 % intervals and the correlation of model and measurement, and writes the '
+                    'fitted parameter file.')
+    estimate.add_argument('bag', metavar='BAG', help='the bag folder (or file)')
+    estimate.add_argument('--fit', nargs='+', default=['coupling_stiffness', 'coupling_damping', 'carrier_friction'],
+                          help='parameters to fit (default coupling_stiffness coupling_damping carrier_friction)')
+    estimate.add_argument('--params', metavar='FILE.yaml', help='the model to start from (default built-in)')
+    estimate.add_argument('--out', default='kdf-rig-fitted.yaml', help='fitted parameter file '
+                                                                      '(default kdf-rig-fitted.yaml)')
+    estimate.add_argument('--max-evaluations', type=int, default=60, help='model runs at most (default 60)')
+    estimate.add_argument('--json', action='store_true', help='print the report as one JSON object')
+    estimate.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
+
+    validate = commands.add_parser(
+        'validate-rig', help='the paper\'s Fig. 9 for a rig recording: model against measurement',
+        description='(a) the torque over time at the start speed, (b) the 1.5th and 3rd order over speed, model '
+                    'against measurement, with the first eigenfrequency marked: fig9.png and fig9.json in --out.')
+    validate.add_argument('bag', metavar='BAG', help='the bag folder (or file)')
+    validate.add_argument('--params', metavar='FILE.yaml', help='rig parameters (default built-in)')
+    validate.add_argument('--trace-length', type=float, default=0.3, help='s of torque trace in (a) (default 0.3)')
+    validate.add_argument('--out', default='kdf-validate-rig', help='folder for the files (default kdf-validate-rig)')
+    validate.add_argument('--json', action='store_true', help='print the result as one JSON object')
+    validate.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
+
     bench = commands.add_parser('bench', help='measure the speed figures of kdf on this machine',
                                 description='Runs every benchmark and prints one table: what was measured, the '
                                             'figure, the target, and a baseline measured in the same run.')
@@ -259,31 +314,6 @@ def command_replay(args, ros):
     return run_node(lambda: ReplayNode(parameter_overrides=overrides), ['kdf-replay'] + ros)
 
 
-def command_orders(args, ros):
-    from . import bag_cli
-    return bag_cli.orders(args)
-
-
-def command_sweep(args, ros):
-    from . import design_cli
-    return design_cli.sweep_command(args)
-
-
-def command_transfer(args, ros):
-    from . import design_cli
-    return design_cli.transfer(args)
-
-
-def command_synth(args, ros):
-    from . import design_cli
-    return design_cli.synth(args)
-
-
-def command_table(args, ros):
-    from . import design_cli
-    return design_cli.table(args)
-
-
 def command_accuracy(args, ros):
     from kdf_sim.progress import Progress
 
@@ -316,9 +346,20 @@ def command_bench(args, ros):
     return 0
 
 
-COMMANDS = {'run': command_run, 'accuracy': command_accuracy, 'bench': command_bench, 'transfer': command_transfer, 'synth': command_synth, 'table': command_table,
-            'sweep': command_sweep, 'orders': command_orders, 'replay': command_replay,
-            'node': command_node}
+def pure(module, function):
+    """A command that needs no ROS: ``module.function(args)``, imported when it runs."""
+    def command(args, ros):
+        import importlib
+        return getattr(importlib.import_module(f'kdf_analysis.{module}'), function)(args)
+    return command
+
+
+COMMANDS = {'run': command_run, 'accuracy': command_accuracy, 'bench': command_bench, 'replay': command_replay,
+            'node': command_node,
+            'transfer': pure('design_cli', 'transfer'), 'synth': pure('design_cli', 'synth'),
+            'table': pure('design_cli', 'table'), 'sweep': pure('design_cli', 'sweep_command'),
+            'orders': pure('bag_cli', 'orders'), 'rig': pure('rig_cli', 'rig_command'),
+            'estimate': pure('rig_cli', 'estimate_command'), 'validate-rig': pure('rig_cli', 'validate_command')}
 
 
 if __name__ == '__main__':

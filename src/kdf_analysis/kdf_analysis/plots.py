@@ -172,31 +172,73 @@ def order_map_plot(speed_rpm, orders, amplitudes, title, unit, path):
 
 def campbell_plot(speed_rpm, orders, amplitudes, title, unit, path, line_orders=(), modes=None):
     """Campbell view: frequency against speed, each tracked order a track of dots coloured by
-    amplitude, engine-order lines ``f = k n / 60`` for ``line_orders``, and eigenfrequencies:
-    ``modes`` is ``(speed_rpm[], eigenfrequencies_hz[speed][mode])`` or None."""
+    amplitude (none if ``speed_rpm`` is empty), engine-order lines ``f = k n / 60`` for
+    ``line_orders``, and eigenfrequencies: ``modes`` is ``(speed_rpm[], eigenfrequencies_hz
+    [speed][mode])`` or None."""
     import numpy as np
     figure, axis = plt.subplots(figsize=(8, 5))
     speed_rpm = np.asarray(speed_rpm, dtype=float)
-    frequency = np.asarray(orders, dtype=float)[None, :] * speed_rpm[:, None] / 60.0
-    amplitudes = np.asarray(amplitudes, dtype=float)
-    dots = axis.scatter(np.repeat(speed_rpm, len(orders)), frequency.ravel(), c=amplitudes.ravel(), s=6,
-                        cmap='viridis')
-    figure.colorbar(dots, ax=axis, label=f'amplitude ({unit})')
-    span = np.array([0.0, speed_rpm.max()]) if speed_rpm.size else np.array([0.0, 1.0])
-    for k in line_orders:
-        axis.plot(span, k * span / 60.0, 'k-', linewidth=0.7, alpha=0.5)
-        axis.annotate(f'{k:g}', (span[1], k * span[1] / 60.0), fontsize=8, alpha=0.7)
+    top_speed = speed_rpm.max() if speed_rpm.size else 0.0
+    top_frequency = 0.0
+    if speed_rpm.size:
+        frequency = np.asarray(orders, dtype=float)[None, :] * speed_rpm[:, None] / 60.0
+        dots = axis.scatter(np.repeat(speed_rpm, len(orders)), frequency.ravel(),
+                            c=np.asarray(amplitudes, dtype=float).ravel(), s=6, cmap='viridis')
+        figure.colorbar(dots, ax=axis, label=f'amplitude ({unit})')
+        top_frequency = float(frequency.max())
     if modes is not None:
         mode_speed, eigenfrequencies = (np.asarray(m, dtype=float) for m in modes)
+        top_speed = max(top_speed, mode_speed.max())
+        top_frequency = max(top_frequency, 1.5 * float(eigenfrequencies[:, 0].max()))
         for j in range(eigenfrequencies.shape[1]):
-            axis.plot(mode_speed, eigenfrequencies[:, j], 'r--', linewidth=1.0,
+            axis.plot(mode_speed, eigenfrequencies[:, j], 'r--', linewidth=1.2,
                       label='eigenfrequencies' if j == 0 else None)
+    span = np.array([0.0, top_speed or 1.0])
+    for k in line_orders:
+        axis.plot(span, k * span / 60.0, 'k-', linewidth=0.7, alpha=0.5)
+        end = min(span[1], 60.0 * top_frequency / k) if top_frequency else span[1]
+        axis.annotate(f'{k:g}', (end, k * end / 60.0), fontsize=8, alpha=0.7)
+    if modes is not None:
         axis.legend(loc='upper left')
     axis.set_xlim(span)
-    axis.set_ylim(0.0, float(frequency.max()) * 1.05 if frequency.size else 1.0)
+    axis.set_ylim(0.0, (top_frequency or 1.0) * 1.05)
     axis.set_xlabel('speed (rpm)')
     axis.set_ylabel('frequency (Hz)')
     axis.set_title(f'Campbell view: {title}')
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def rig_validation_plot(result, path):
+    """The paper's Fig. 9: (a) torque over time, measured and simulated; (b) the 1.5th and 3rd
+    order of the torque over speed, with the speeds where they meet the first eigenfrequency."""
+    figure, (left, right) = plt.subplots(1, 2, figsize=(12, 4.5))
+    trace = result['trace']
+    left.plot(trace['time_s'], trace['measured'], '-', linewidth=1.0, label='measurement')
+    left.plot(trace['time_s'], trace['simulated'], '--', linewidth=1.0, label='simulation')
+    left.set_xlabel('time (s)')
+    left.set_ylabel('torque (N m)')
+    left.set_title(f"(a) {trace['speed_rpm']:.0f} rpm, e = {1e3 * trace['eccentricity']:.1f} mm")
+    left.grid(True, alpha=0.3)
+    left.legend()
+    for cut in result['orders']:
+        line, = right.plot(cut['speed_rpm'], cut['measured'], '.', markersize=3,
+                           label=f"order {cut['order']:g}, measurement")
+        right.plot(cut['speed_rpm'], cut['simulated'], '-', color=line.get_color(), linewidth=1.0,
+                   label=f"order {cut['order']:g}, simulation")
+    low = min(min(c['speed_rpm']) for c in result['orders'])
+    high = max(max(c['speed_rpm']) for c in result['orders'])
+    for order, speed in result['resonance_speed_rpm'].items():
+        if low <= speed <= high:
+            right.axvline(speed, color='r', linestyle=':', linewidth=1.0)
+            right.annotate(f"{result['eigenfrequency_hz']:.0f} Hz (order {order})", (speed, right.get_ylim()[1]),
+                           fontsize=8, ha='right', va='top', rotation=90)
+    right.set_xlabel('speed (rpm)')
+    right.set_ylabel('amplitude (N m)')
+    right.set_title('(b) order tracking of the torque')
+    right.grid(True, alpha=0.3)
+    right.legend(fontsize=8)
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)

@@ -6,6 +6,7 @@ carrier, and the mechanism with backlash in the tooth engagement of planet and c
 
 Signals as measured on the rig: torque-sensor torque, rod force, carrier angle, stand
 flywheel acceleration (and, for completeness, the other states)."""
+import bisect
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
@@ -129,11 +130,11 @@ DEFAULT_RIG = RigParameters()
 
 SIGNALS = ('torque_sensor', 'rod_force', 'carrier_angle', 'carrier_speed', 'stand_acceleration', 'stand_angle',
            'stand_speed', 'flywheel_angle', 'flywheel_speed', 'motor_torque', 'mesh_deflection', 'planet_angle',
-           'speed_setpoint', 'mesh_force')
+           'speed_setpoint', 'mesh_force', 'planet_speed')
 # Sensor noise (one standard deviation) with noise on: torque sensor, rod force, stand acceleration.
 NOISE = {'torque_sensor': 0.3, 'rod_force': 15.0, 'stand_acceleration': 0.2}
 
-STEP = 2.0e-5  # s: resolves the tooth contact (its mode near 1 kHz; README: convergence)
+STEP = 5.0e-5  # s: resolves the tooth contact (its mode near 850 Hz); README: convergence
 
 
 @dataclass
@@ -163,7 +164,7 @@ class SpeedSchedule:
 
     def slope(self, t):
         """d speed / dt (rad/s^2) of the segment that holds ``t`` (0 outside)."""
-        i = int(np.searchsorted(self.time, t, side='right'))
+        i = bisect.bisect_right(self.time, t)
         if i == 0 or i >= len(self.time) or self.time[i] == self.time[i - 1]:
             return 0.0
         return (self.speed_rpm[i] - self.speed_rpm[i - 1]) * RPM / (self.time[i] - self.time[i - 1])
@@ -186,6 +187,7 @@ class RigRun:
         self.every = max(1, int(round(1.0 / (self.sample_rate * step))))
         self.step = 1.0 / (self.sample_rate * self.every)
         self.p = rig.vector()
+        self.breaks = np.array(schedule.breaks())
         self.y = rig.start_state(schedule.speed(0.0))
         self.sample = 0
         settle = in_range('settle', settle, 0.0, 1e3, 's')
@@ -200,10 +202,10 @@ class RigRun:
         while done < samples:
             t0 = self.sample / self.sample_rate
             # Within one schedule segment the set-point is one line: up to its next break.
-            upcoming = [b for b in self.schedule.breaks() if b > t0 + 1e-12]
+            i = int(np.searchsorted(self.breaks, t0 + 1e-12, side='right'))
             span = samples - done
-            if upcoming:
-                span = max(1, min(span, int(np.ceil((upcoming[0] - t0) * self.sample_rate - 1e-9))))
+            if i < self.breaks.size:
+                span = max(1, min(span, int(np.ceil((self.breaks[i] - t0) * self.sample_rate - 1e-9))))
             self.p[core.REF_SPEED] = self.schedule.speed(t0)
             self.p[core.REF_SLOPE] = self.schedule.slope(t0)
             self.p[core.REF_TIME] = t0

@@ -36,8 +36,8 @@ STATE = 11
 # Outputs of ``measure``.
 (OUT_TORQUE_SENSOR, OUT_ROD_FORCE, OUT_CARRIER_ANGLE, OUT_CARRIER_SPEED, OUT_STAND_ACCELERATION,
  OUT_STAND_ANGLE, OUT_STAND_SPEED, OUT_FLYWHEEL_ANGLE, OUT_FLYWHEEL_SPEED, OUT_MOTOR_TORQUE,
- OUT_MESH_DEFLECTION, OUT_PLANET_ANGLE, OUT_SETPOINT, OUT_MESH_FORCE) = range(14)
-OUTPUTS = 14
+ OUT_MESH_DEFLECTION, OUT_PLANET_ANGLE, OUT_SETPOINT, OUT_MESH_FORCE, OUT_PLANET_SPEED) = range(15)
+OUTPUTS = 15
 
 
 @njit(cache=True, error_model='numpy', fastmath=True, inline='always')
@@ -219,7 +219,7 @@ def measure(p, y, out):
     (the coupling's), the axial rod force (tension positive, from the flywheel's balance with
     the rod's transverse load neglected), carrier angle and speed, the stand flywheel's
     acceleration, angle and speed, the flywheel's angle and speed, the motor torque, the mesh
-    deflection, the planet angle, the speed set-point and the mesh force."""
+    deflection, the planet angle, the speed set-point, the mesh force and the planet speed."""
     rates = np.empty(y.shape[0])
     a_phi, a_planet, psi_phi, psi_planet, psi_b, w_psi, c, d, force = derivatives(p, y, rates)
     psi_acc = psi_phi * a_phi + psi_planet * a_planet + psi_b
@@ -241,6 +241,7 @@ def measure(p, y, out):
     out[OUT_PLANET_ANGLE] = y[PLANET]
     out[OUT_SETPOINT] = p[REF_SPEED] + p[REF_SLOPE] * (y[TIME] - p[REF_TIME])
     out[OUT_MESH_FORCE] = force
+    out[OUT_PLANET_SPEED] = y[W_PLANET]
 
 
 @njit(cache=True, error_model='numpy', fastmath=True)
