@@ -136,7 +136,55 @@ def bench_sweep(quick):
              'figure': seconds, 'unit': 's', 'target': '< 20 (35 speeds)'}]
 
 
-BENCHMARKS = (bench_transfer, bench_table, bench_orders, bench_integrator, bench_sweep)
+def bench_rig(quick):
+    """The rig model with backlash at 1100 rpm (its resonance, the tooth contact opening and
+    closing about a thousand times a second), recorded at 5 kHz: real-time factor at the
+    default step, and the step's error on the torque's orders against a 10x finer step."""
+    from kdf_analysis.orders import track
+    from kdf_sim import rig as R
+    schedule = R.SpeedSchedule([0.0], [1100.0])
+    R.simulate(R.DEFAULT_RIG, schedule, 0.01, 5000.0, settle=0.0)  # compiled
+    seconds = 2.0 if quick else 5.0
+    wall = _best(lambda: R.simulate(R.DEFAULT_RIG, schedule, seconds, 5000.0, settle=0.0), 2)
+    orders = {}
+    for step in (R.STEP, R.STEP / 10):
+        signals = R.simulate(R.DEFAULT_RIG, schedule, 0.5, 5000.0, step=step, settle=1.0)
+        estimates = track(signals['time'], signals['carrier_angle'], signals['torque_sensor'], [1.5, 3.0, 4.5])
+        orders[step] = np.mean([e.amplitudes for e in estimates], axis=0)
+    error = float(np.max(np.abs(orders[R.STEP] / orders[R.STEP / 10] - 1.0)))
+    return [{'name': f'rig model with backlash, 1100 rpm, RK4 h = {R.STEP:g} s, 5 kHz out', 'figure': seconds / wall,
+             'unit': 'sim s / wall s', 'target': '>= 50'},
+            {'name': f'rig: orders 1.5/3/4.5 at h = {R.STEP:g} against h / 10', 'figure': error * 100,
+             'unit': '% largest difference', 'target': '< 0.1'}]
+
+
+def bench_estimation(quick):
+    """``kdf estimate`` of three parameters on a 10 s noisy recording (2 s at 600 rpm, then
+    600 -> 1500 rpm), the recording made with other values; the time to the fit."""
+    import tempfile
+
+    from kdf_analysis import rig_fit
+    from kdf_analysis.rig_bag import RigBagWriter, read_rig_bag
+    from kdf_sim import rig as R
+    hidden = R.DEFAULT_RIG.with_values(coupling_stiffness=1.2e4, coupling_damping=3.0, carrier_friction=3.5)
+    schedule = R.SpeedSchedule.ramp(600.0, 1500.0, 8.0, hold=2.0)
+    duration = 5.0 if quick else 10.0
+    with tempfile.TemporaryDirectory() as folder:
+        signals = R.simulate(hidden, schedule, duration, 5000.0, noise=True, seed=1)
+        with RigBagWriter(f'{folder}/bag', 'mcap', hidden.eccentricity, hidden.phase) as writer:
+            writer.write(signals, hidden.design.geometry.r_pg)
+        started = time.perf_counter()
+        rec = rig_fit.recording(read_rig_bag(f'{folder}/bag'))
+        _, report = rig_fit.estimate(rec, R.DEFAULT_RIG, ['coupling_stiffness', 'coupling_damping', 'carrier_friction'])
+        wall = time.perf_counter() - started
+    error = max(abs(report['fitted'][n]['estimate'] / getattr(hidden, n) - 1.0) for n in report['fitted'])
+    return [{'name': f'kdf estimate, 3 parameters, {duration:g} s bag at 5 kHz', 'figure': wall, 'unit': 's',
+             'target': '< 120 (10 s bag)'},
+            {'name': 'kdf estimate: largest error of the 3 estimates', 'figure': error * 100, 'unit': '%',
+             'target': '-'}]
+
+
+BENCHMARKS = (bench_transfer, bench_table, bench_orders, bench_integrator, bench_sweep, bench_rig, bench_estimation)
 
 
 def run(quick=False, progress=None):

@@ -54,17 +54,23 @@ def mechanism(p, phi, planet, w_phi, w_planet):
     c_planet = 1j * e * e2
     c_dot = c_phi * w_phi + c_planet * w_planet
     c_b = -k * e1 * w_phi * w_phi - e * e2 * w_planet * w_planet
+    # Reciprocals once, multiplications after: divisions dominate the cost of this function.
     rho2 = c.real * c.real + c.imag * c.imag
+    inv_rho2 = 1.0 / rho2
     rho = math.sqrt(rho2)
-    inv_c = c.conjugate() / rho2  # multiplications instead of complex divisions (speed)
+    inv_rho = rho * inv_rho2
+    inv_c = c.conjugate() * inv_rho2
     # Flywheel angle psi = arg C + s arccos(u(rho)), u = (a^2 + rho^2 - l^2) / (2 a rho).
-    u = (a * a + rho * rho - l * l) / (2.0 * a * rho)
+    inv_2a = 0.5 / a
+    spread = a * a - l * l
+    u = (spread + rho2) * inv_2a * inv_rho
     root = math.sqrt(max(1.0 - u * u, 1e-300))
-    du = 1.0 / (2.0 * a) - (a * a - l * l) / (2.0 * a * rho * rho)
-    ddu = (a * a - l * l) / (a * rho * rho2)
+    inv_root = 1.0 / root
+    du = inv_2a - spread * inv_2a * inv_rho2
+    ddu = 2.0 * spread * inv_2a * inv_rho * inv_rho2
     s = p[BRANCH]
-    dalpha = -du / root                                  # d arccos(u(rho)) / d rho
-    ddalpha = -u / root ** 3 * du * du - ddu / root
+    dalpha = -du * inv_root                              # d arccos(u(rho)) / d rho
+    ddalpha = -(u * inv_root * inv_root * du * du + ddu) * inv_root
     z_phi = c_phi * inv_c
     z_planet = c_planet * inv_c
     z_dot = c_dot * inv_c
@@ -74,7 +80,7 @@ def mechanism(p, phi, planet, w_phi, w_planet):
     rho_dot = rho * z_dot.real
     zb = c_b * inv_c - z_dot * z_dot
     psi_b = zb.imag + s * (ddalpha * rho_dot * rho_dot + dalpha * (rho_dot * z_dot.real + rho * zb.real))
-    d = (a / rho) * c * complex(u, s * root)
+    d = (a * inv_rho) * c * complex(u, s * root)
     d_phi = 1j * psi_phi * d
     d_planet = 1j * psi_planet * d
     d_b = (1j * psi_b - w_psi * w_psi) * d
@@ -84,7 +90,7 @@ def mechanism(p, phi, planet, w_phi, w_planet):
     r_planet = d_planet - c_planet
     r_dot = r_phi * w_phi + r_planet * w_planet
     r_b = d_b - c_b
-    inv_r = r.conjugate() / (r.real * r.real + r.imag * r.imag)
+    inv_r = r.conjugate() * (1.0 / (r.real * r.real + r.imag * r.imag))
     th_phi = (r_phi * inv_r).imag
     th_planet = (r_planet * inv_r).imag
     rate = r_dot * inv_r
@@ -163,9 +169,9 @@ def derivatives(p, y, out):
     bearing = p[FLYWHEEL_DAMPING] * slip
     q1 = f1 + coupling - carrier_drag + force * p[ARM] - bearing * (psi_phi - 1.0)
     q2 = f2 - force * p[R_PG] - bearing * psi_planet
-    det = m11 * m22 - m12 * m12
-    a_phi = (m22 * q1 - m12 * q2) / det
-    a_planet = (m11 * q2 - m12 * q1) / det
+    inv_det = 1.0 / (m11 * m22 - m12 * m12)
+    a_phi = (m22 * q1 - m12 * q2) * inv_det
+    a_planet = (m11 * q2 - m12 * q1) * inv_det
     out[THETA] = y[W_THETA]
     out[PHI] = y[W_PHI]
     out[PLANET] = y[W_PLANET]
