@@ -13,8 +13,8 @@ from rclpy.node import Node
 from rosbags.rosbag2 import StoragePlugin
 
 
-def replay_into_analysis(ros_context, ros_domain, tmp_path, bag, replay_args, until):
-    analysis = start_kdf(['node', 'analysis'], ros_domain, tmp_path)
+def replay_into_analysis(ros_context, ros_domain, tmp_path, bag, replay_args, until, analysis_args=()):
+    analysis = start_kdf(['node', 'analysis', *analysis_args], ros_domain, tmp_path)
     probe = Node('kdf_test_tracks', context=ros_context)
     tracks = []
     probe.create_subscription(OrderTrack, 'order_tracks', tracks.append, 10000)
@@ -49,6 +49,23 @@ def test_replayed_bag_is_tracked_live_exactly_as_offline(ros_context, ros_domain
                  if not np.array_equal(live.amplitudes, expected.amplitudes)]
     assert not different, different
     assert [live.speed for live in tracks] == pytest.approx([e.speed for e in offline], rel=1e-9)
+
+
+def test_a_rig_recording_is_tracked_live_as_offline(ros_context, ros_domain, tmp_path):
+    # The torque sensor of the rig (the carrier's effort), recorded by kdf rig at 5 kHz.
+    bag = tmp_path / 'rig'
+    assert run_kdf(['rig', '--speed-rpm', '900', '--duration', '1.5', '--bag', str(bag), '--no-progress']).returncode == 0
+    tracks, code, err, log = replay_into_analysis(
+        ros_context, ros_domain, tmp_path, bag, ['--rate', '1', '--topics', '/joint_states'],
+        lambda tracks, replay: replay.poll() is not None, ['--ros-args', '-p', 'joint:=carrier', '-p', 'field:=effort'])
+    assert code == 0, err
+    assert '7500 samples received' in log, log
+    t, a, x = read_joint_signal(bag, '/joint_states', 'carrier', 'effort')
+    offline = track(t, a, x, [1.5, 3.0], 4 * math.pi, 2 * math.pi)
+    assert len(tracks) == len(offline) > 10
+    for live, expected in zip(tracks, offline):
+        assert list(live.amplitudes) == pytest.approx(expected.amplitudes, rel=1e-9)
+    assert tracks[0].signal == 'joint_states/carrier/effort' and tracks[0].unit == 'N m'
 
 
 def test_a_looped_bag_restarts_the_tracking(ros_context, ros_domain, tmp_path):
