@@ -102,3 +102,18 @@ def test_centrifugal_pendulum_oscillates_at_its_tuning_order():
     crossings = np.flatnonzero((angle[:-1] < 0) & (angle[1:] >= 0))
     period = (crossings[-1] - crossings[0]) * 10 * h / (len(crossings) - 1)
     assert 2 * np.pi / period == pytest.approx(np.sqrt(0.09 / 0.04) * speed, rel=1e-3)
+
+
+def test_linear_modes_of_a_pendulum_follow_its_order_with_speed():
+    # Linearised about steady rotation, the same pendulum's mode is sqrt(R / r) times the
+    # speed (the rotor's inertia large), and at rest it is no mode at all.
+    from kdf_sim.assembly import Assembly
+    from kdf_sim.modes import linear_modes
+    a = Assembly()
+    rotor = a.node('rotor', 1e6)
+    a.pendulum('p', rotor, 0.25, 0.09, 0.04)
+    model = a.build()
+    for speed in (100.0, 300.0):
+        frequencies, _ = linear_modes(model, speed=speed)
+        assert frequencies * 2 * np.pi == pytest.approx([np.sqrt(0.09 / 0.04) * speed], rel=1e-6)
+    assert linear_modes(model)[0].size == 0

@@ -104,6 +104,9 @@ def build_parser():
                                                             'the engine\'s design)')
     sweep.add_argument('--workers', type=int, default=2, help='processes (default 2)')
     sweep.add_argument('--plot', metavar='FILE.png', default='kdf_sweep.png', help='plot (default kdf_sweep.png)')
+    sweep.add_argument('--campbell', metavar='FILE.png', default='kdf_campbell.png',
+                       help='Campbell diagram of the models\' eigenfrequencies and the engine orders '
+                            '(default kdf_campbell.png)')
     sweep.add_argument('--json', action='store_true', help='print the curves as one JSON object')
     sweep.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
 

@@ -203,7 +203,9 @@ def sweep_command(args):
     from kdf_control.lookup import Lookup
 
     from . import sweep
-    from .plots import chain_plot, sweep_plot
+    from kdf_sim.engines import builtin_engine
+
+    from .plots import campbell_plot, chain_plot, sweep_plot
     devices = args.device or list(sweep.DEVICES)
     loads = args.load or ([1.0] if devices == ['none'] else [1.0, 0.5])
     for i, load in enumerate(loads):
@@ -230,6 +232,10 @@ def sweep_command(args):
         sweep_plot(result, args.plot)
     bar.close()
     result['plot'] = args.plot
+    order = builtin_engine(args.engine).main_order
+    campbell_plot([], [], [], f'{args.engine}, linear modes of the models', '-', args.campbell,
+                  line_orders=[order * m for m in (1, 2, 3, 4)], modes=sweep.campbell_modes(result))
+    result['campbell'] = args.campbell
     if args.json:
         print(json.dumps(result))
     elif devices == ['none']:
@@ -244,4 +250,6 @@ def sweep_command(args):
                       f"{max(d['crank_main_order_rpm']):7.2f} rpm, gearbox input "
                       f"{min(d['gearbox_main_order_rpm']):7.2f} .. {max(d['gearbox_main_order_rpm']):7.2f} rpm")
         print(f"plot {args.plot}")
+    if not args.json:
+        print(f"campbell {args.campbell}")
     return 0

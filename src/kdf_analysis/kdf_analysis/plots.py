@@ -173,8 +173,8 @@ def order_map_plot(speed_rpm, orders, amplitudes, title, unit, path):
 def campbell_plot(speed_rpm, orders, amplitudes, title, unit, path, line_orders=(), modes=None):
     """Campbell view: frequency against speed, each tracked order a track of dots coloured by
     amplitude (none if ``speed_rpm`` is empty), engine-order lines ``f = k n / 60`` for
-    ``line_orders``, and eigenfrequencies: ``modes`` is ``(speed_rpm[], eigenfrequencies_hz
-    [speed][mode])`` or None."""
+    ``line_orders``, and eigenfrequencies: ``modes`` is a list of ``(label, speed_rpm[],
+    eigenfrequencies_hz[speed][mode])``, one colour each."""
     import numpy as np
     figure, axis = plt.subplots(figsize=(8, 5))
     speed_rpm = np.asarray(speed_rpm, dtype=float)
@@ -186,20 +186,19 @@ def campbell_plot(speed_rpm, orders, amplitudes, title, unit, path, line_orders=
                             c=np.asarray(amplitudes, dtype=float).ravel(), s=6, cmap='viridis')
         figure.colorbar(dots, ax=axis, label=f'amplitude ({unit})')
         top_frequency = float(frequency.max())
-    if modes is not None:
-        mode_speed, eigenfrequencies = (np.asarray(m, dtype=float) for m in modes)
+    for colour, (label, mode_speed, eigenfrequencies) in zip(('r', 'b', 'g', 'm', 'c', 'y'), modes or ()):
+        mode_speed, eigenfrequencies = np.asarray(mode_speed, dtype=float), np.asarray(eigenfrequencies, dtype=float)
         top_speed = max(top_speed, mode_speed.max())
-        top_frequency = max(top_frequency, 1.5 * float(eigenfrequencies[:, 0].max()))
+        top_frequency = max(top_frequency, 1.1 * float(eigenfrequencies.max()))
         for j in range(eigenfrequencies.shape[1]):
-            axis.plot(mode_speed, eigenfrequencies[:, j], 'r--', linewidth=1.2,
-                      label='eigenfrequencies' if j == 0 else None)
+            axis.plot(mode_speed, eigenfrequencies[:, j], f'{colour}--', linewidth=1.2, label=label if j == 0 else None)
     span = np.array([0.0, top_speed or 1.0])
     for k in line_orders:
         axis.plot(span, k * span / 60.0, 'k-', linewidth=0.7, alpha=0.5)
         end = min(span[1], 60.0 * top_frequency / k) if top_frequency else span[1]
         axis.annotate(f'{k:g}', (end, k * end / 60.0), fontsize=8, alpha=0.7)
-    if modes is not None:
-        axis.legend(loc='upper left')
+    if modes:
+        axis.legend(loc='upper left', fontsize=8)
     axis.set_xlim(span)
     axis.set_ylim(0.0, (top_frequency or 1.0) * 1.05)
     axis.set_xlabel('speed (rpm)')

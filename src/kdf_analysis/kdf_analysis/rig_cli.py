@@ -99,7 +99,7 @@ def modes_command(rig, args):
     campbell = np.array([R.rig_modes(rig, n).eigenfrequencies_hz[:1] for n in grid])
     from .plots import campbell_plot
     campbell_plot(np.array([]), [], np.zeros((0, 0)), 'rig (first mode)', '-', args.campbell,
-                  line_orders=[1.5, 3.0, 4.5, 6.0], modes=(grid, campbell))
+                  line_orders=[1.5, 3.0, 4.5, 6.0], modes=[('first rig mode', grid, campbell)])
     result = {'speed_rpm': speed, 'eigenfrequencies_hz': modes.eigenfrequencies_hz.tolist(),
               'damping_ratios': modes.damping_ratios.tolist(),
               'mode_shapes': {'dofs': ['drive', 'carrier', 'planet'], 'columns': modes.shapes.T.tolist()},

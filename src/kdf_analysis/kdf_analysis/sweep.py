@@ -52,7 +52,9 @@ def _device_row(job):
         converged = converged and state.converged
     return {'device': device, 'speed_rpm': list(map(float, speeds)), 'crank_main_order_rpm': crank,
             'gearbox_main_order_rpm': gearbox, 'eccentricity': [s[0] for s in settings],
-            'phase': [s[1] for s in settings], 'converged': converged}
+            'phase': [s[1] for s in settings], 'converged': converged,
+            # Linearised at each speed: a pendulum's mode follows its order.
+            'eigenfrequencies_hz': [linear_modes(model, speed=n * RPM)[0].tolist() for n in speeds]}
 
 
 def full_compensation_speed(speeds, amplitudes):
@@ -114,6 +116,17 @@ def chain_sweep(engine_name, speeds, load, workers=2, progress=None):
         'converged': all(p[2] for p in points),
         'eigenfrequencies_hz': frequencies.tolist(),
     }
+
+
+def campbell_modes(result):
+    """(label, speeds, eigenfrequencies per speed) of each model of a sweep result, for
+    campbell_plot (the scheduled KDF is the same model as the fixed one)."""
+    if result.get('device') == 'none':
+        speeds = result['shafts'][0]['speed_rpm']
+        return [(f"{result['engine']} crankshaft", speeds, [result['eigenfrequencies_hz']] * len(speeds))]
+    devices = {d['device']: d for entry in result['loads'] for d in entry['devices']}
+    return [(name, d['speed_rpm'], d['eigenfrequencies_hz']) for name, d in devices.items()
+            if name != 'kdf_scheduled']
 
 
 def rpm_grid(start, stop, count):

@@ -1,18 +1,29 @@
 """Linear analysis of a torsional model: eigenfrequencies and mode shapes of the
-undamped system linearised about rest (variable inertias at their mean, springs at their
-first-stage stiffness, the load's control loop open)."""
+undamped system linearised about steady rotation at a speed (variable inertias at their
+mean, springs at their first-stage stiffness, centrifugal pendulums about their rest angle
+with the centrifugal stiffness of the speed, the load's control loop open)."""
 import numpy as np
 from scipy.linalg import eigh
 
 
-def linear_modes(model, rigid_tolerance=1e-6):
-    """(eigenfrequencies in Hz, mode shapes as columns) of the elastic modes, the rigid
-    body mode left out; shapes normalised to a largest entry of 1."""
+def linear_modes(model, rigid_tolerance=1e-6, speed=0.0):
+    """(eigenfrequencies in Hz, mode shapes as columns) of the elastic modes at ``speed``
+    (rad/s), the rigid body mode left out; shapes normalised to a largest entry of 1. A
+    pendulum (mass m, pivot radius R, length r) about its rest angle adds the mass terms
+    m (R + r)^2, m (r^2 + R r), m r^2 and the stiffness m R r speed^2 of its own angle
+    (its order sqrt(R / r)); at rest it is a rigid-body mode and left out."""
     n = model.n
-    mass = model.inertia.copy()
+    mass = np.diag(model.inertia.astype(float))
     for k in range(model.vi_node.size):
-        mass[model.vi_node[k]] += model.vi_values[k].mean()
+        mass[model.vi_node[k], model.vi_node[k]] += model.vi_values[k].mean()
     stiffness = np.zeros((n, n))
+    for rotor, v, row in zip(model.pd_rotor, model.pd_dof, model.pd_par):
+        m, big, small = row[0], row[1], row[2]
+        mass[rotor, rotor] += m * (big + small) ** 2
+        mass[rotor, v] += m * (small * small + big * small)
+        mass[v, rotor] += m * (small * small + big * small)
+        mass[v, v] += m * small * small
+        stiffness[v, v] += m * big * small * speed ** 2
     for row, i, j in zip(model.sp_par, model.sp_i, model.sp_j):
         k = row[0]
         stiffness[i, i] += k
@@ -20,7 +31,7 @@ def linear_modes(model, rigid_tolerance=1e-6):
             stiffness[j, j] += k
             stiffness[i, j] -= k
             stiffness[j, i] -= k
-    values, vectors = eigh(stiffness, np.diag(mass))
+    values, vectors = eigh(stiffness, mass)
     scale = max(abs(values).max(), 1.0)
     elastic = values > rigid_tolerance * scale
     omega = np.sqrt(values[elastic])
