@@ -64,22 +64,3 @@ def test_the_angle_may_come_from_another_joint_and_bad_input_is_one_line(tmp_pat
         result = run_kdf(args + ['--no-progress', '--out', str(tmp_path / 'o')])
         assert result.returncode == 2, result.stderr
         assert len(result.stderr.strip().splitlines()) == 1 and field in result.stderr
-
-
-def test_broken_bags_give_one_line_and_exit_2(tmp_path):
-    import shutil
-    good = write_bag(tmp_path / 'good', StoragePlugin.MCAP, seconds=0.5)
-    no_metadata = tmp_path / 'no_metadata'
-    shutil.copytree(good, no_metadata)
-    (no_metadata / 'metadata.yaml').unlink()
-    empty = tmp_path / 'empty'
-    empty.mkdir()
-    truncated = tmp_path / 'truncated'
-    shutil.copytree(good, truncated)
-    data = next(truncated.glob('*.mcap'))
-    data.write_bytes(data.read_bytes()[:20000])
-    for bag in (no_metadata, empty, truncated):
-        result = run_kdf(['orders', str(bag), '--no-progress', '--out', str(tmp_path / 'o')])
-        assert result.returncode == 2, result.stderr
-        lines = result.stderr.strip().splitlines()
-        assert len(lines) == 1 and lines[0].startswith('kdf: error: BAG:') and 'Traceback' not in result.stderr

@@ -73,14 +73,15 @@ def test_a_looped_bag_restarts_the_tracking(ros_context, ros_domain, tmp_path):
     t, a, x = read_joint_signal(bag, '/joint_states', 'crankshaft', 'velocity')
     per_pass = len(track(t, a, x, [1.5, 3.0], 4 * math.pi, 2 * math.pi))
     tracks, _, _, _ = replay_into_analysis(ros_context, ros_domain, tmp_path, bag, ['--rate', '3', '--loop'],
-                                        lambda tracks, replay: len(tracks) >= 3 * per_pass)
+                                           lambda tracks, replay: len(tracks) >= 3.5 * per_pass)
     stamps = [tr.header.stamp.sec + tr.header.stamp.nanosec * 1e-9 for tr in tracks]
-    # Time jumps back at each loop and every pass is tracked alike (the wrapped position unwrapped).
+    # Time jumps back at each loop and every whole pass is tracked alike (the wrapped position
+    # unwrapped); the first pass is left out, its start may race the discovery.
     jumps = [i + 1 for i in range(len(stamps) - 1) if stamps[i + 1] < stamps[i]]
-    assert len(jumps) >= 2
-    first, second = tracks[:jumps[0]], tracks[jumps[0]:jumps[1]]
-    assert len(first) == len(second) == per_pass
-    assert all(np.array_equal(p.amplitudes, q.amplitudes) for p, q in zip(first, second))
+    assert len(jumps) >= 3
+    second, third = tracks[jumps[0]:jumps[1]], tracks[jumps[1]:jumps[2]]
+    assert len(second) == len(third) == per_pass
+    assert all(np.array_equal(p.amplitudes, q.amplitudes) for p, q in zip(second, third))
 
 
 def test_bad_bags_and_arguments_are_one_line(tmp_path):

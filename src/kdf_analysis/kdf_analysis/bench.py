@@ -2,6 +2,7 @@
 
 Each benchmark returns rows: what was measured, the figure and its unit, the target, and a
 baseline measured in the same run where there is one (with the ratio figure / baseline)."""
+import json
 import math
 import os
 import time
@@ -184,7 +185,50 @@ def bench_estimation(quick):
              'target': '-'}]
 
 
-BENCHMARKS = (bench_transfer, bench_table, bench_orders, bench_integrator, bench_sweep, bench_rig, bench_estimation)
+def bench_graph(quick):
+    """The graph in one process (sim, controller, analysis, a monitor) at
+    1 kHz of sim time on a steady 2000 rpm: unpaced (the real-time factor it reaches) and
+    paced at real time; messages lost per topic, and the latency from each engine_state
+    sample to the command that answers it (wall time, as the monitor sees them)."""
+    import subprocess
+    import sys
+    rows = []
+    seconds = 2.0 if quick else 5.0
+    for pace in (0.0, 1.0):
+        # A process of its own: rclpy is initialised once per run.
+        script = ('import json; from kdf_analysis.bench import graph_run; '
+                  f'print(json.dumps(graph_run({seconds}, {pace})))')
+        out = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True, check=True,
+                             env=dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+                                      ROS_DOMAIN_ID=os.environ.get('KDF_BENCH_DOMAIN', '97')))
+        summary = json.loads(out.stdout.strip().splitlines()[-1])
+        label = 'unpaced' if pace == 0 else 'paced 1x'
+        expected = int(round(seconds * 1000)) + 1
+        lost = max(expected - summary['messages'][t] for t in ('joint_states', 'engine_state', 'actuator_command'))
+        latency = summary['latency_s']
+        rows += [{'name': f'graph 1 kHz one process {label}: real-time factor', 'figure': summary['real_time_factor'],
+                  'unit': 'sim s / wall s', 'target': '-' if pace == 0 else '>= 1'},
+                 {'name': f'graph 1 kHz one process {label}: messages lost (worst topic)', 'figure': lost,
+                  'unit': f'of {expected}', 'target': '0'},
+                 {'name': f'graph 1 kHz one process {label}: latency median', 'figure': latency['median'] * 1e3,
+                  'unit': 'ms', 'target': '< 5' if pace else '-'},
+                 {'name': f'graph 1 kHz one process {label}: latency p99', 'figure': latency['p99'] * 1e3,
+                  'unit': 'ms', 'target': '< 5' if pace else '-'}]
+    return rows
+
+
+def graph_run(seconds, pace):
+    """One run of the in-process graph (controller in its default mode, off: it answers every
+    sample all the same) for ``bench_graph``."""
+    from kdf_analysis import graph
+    defaults = {'profile.time': [0.0], 'profile.speed_rpm': [2000.0], 'profile.load': [1.0], 'duration': seconds,
+                'real_time_factor': pace}
+    _, summary = graph.run(['kdf-bench'], defaults, progress=False)
+    return {k: summary[k] for k in ('real_time_factor', 'messages', 'latency_s')}
+
+
+BENCHMARKS = (bench_transfer, bench_table, bench_orders, bench_integrator, bench_sweep, bench_rig, bench_estimation,
+              bench_graph)
 
 
 def run(quick=False, progress=None):

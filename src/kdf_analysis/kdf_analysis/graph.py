@@ -42,12 +42,22 @@ class Monitor(Node):
         self.counts = {topic: 0 for topic in TOPICS}
         self.tracks = []
         self.last_stamp_ns = 0
+        # Wall time at which each engine_state sample arrived, until its command arrives:
+        # the end-to-end latency of the loop sim -> controller, as seen from the graph.
+        self.arrived = {}
+        self.latencies = []
         for topic, kind in TOPICS.items():
             self.create_subscription(kind, topic, lambda msg, topic=topic: self._on_message(topic, msg), 1000)
 
     def _on_message(self, topic, msg):
         self.counts[topic] += 1
-        if topic == 'order_tracks':
+        if topic == 'engine_state':
+            self.arrived[stamp_ns(msg.header.stamp)] = time.perf_counter()
+        elif topic == 'actuator_command':
+            sent = self.arrived.pop(stamp_ns(msg.input_stamp), None)
+            if sent is not None:
+                self.latencies.append(time.perf_counter() - sent)
+        elif topic == 'order_tracks':
             self.tracks.append(msg)
         elif topic == '/clock':
             self.last_stamp_ns = stamp_ns(msg.clock)
@@ -99,4 +109,15 @@ def summarise(nodes, wall_time, interrupted):
         'track_time_s': times,
         'speed_rpm': speed_rpm,
         'crank_main_order_rpm': amplitude_rpm,
+        'latency_s': latency_figures(monitor.latencies),
     }
+
+
+def latency_figures(latencies):
+    """Median, 99th percentile and largest of the loop latencies (s), and their count."""
+    import numpy as np
+    if not latencies:
+        return {'count': 0}
+    values = np.asarray(latencies)
+    return {'count': int(values.size), 'median': float(np.median(values)), 'p99': float(np.percentile(values, 99)),
+            'max': float(values.max())}

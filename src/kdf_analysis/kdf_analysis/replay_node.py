@@ -20,6 +20,7 @@ from rosgraph_msgs.msg import Clock
 from .bags import bag_topics, raw_messages
 
 BUDGET = 0.005  # s of wall time per timer turn: the executor stays responsive at any rate
+MATCH_GRACE = 0.5  # s of wall time after the subscribers are matched before the replay starts
 STRING_ARRAY = 9  # rcl_interfaces ParameterType.PARAMETER_STRING_ARRAY
 
 
@@ -68,6 +69,7 @@ class ReplayNode(Node):
         self.bar = Progress('kdf replay', max(self.duration, 1e-9), 's of bag time', enabled=self.progress)
         self.clock_period_ns = round(1e9 / self.clock_rate)
         self.waiting = self.wait_subscribers > 0
+        self.matched_at = None
         self._start_pass()
         self.timer = self.create_timer(0.001, self._on_timer)
 
@@ -82,7 +84,15 @@ class ReplayNode(Node):
         if self.finished:
             return
         if self.waiting:
+            now = time.monotonic()
             if any(p.get_subscription_count() < self.wait_subscribers for p in self.publishers_.values()):
+                self.matched_at = None
+                return
+            # The publisher sees a subscriber before that subscriber has matched the publisher
+            # (discovery runs both ways): the first messages of a start at once were lost.
+            if self.matched_at is None:
+                self.matched_at = now
+            if now - self.matched_at < MATCH_GRACE:
                 return
             self.waiting = False
             self.wall_start = time.monotonic()
