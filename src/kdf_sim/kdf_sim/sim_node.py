@@ -72,6 +72,9 @@ class SimNode(Node):
         self.engine_pub = self.create_publisher(EngineState, 'engine_state', 100)
         self.torque_pub = self.create_publisher(DrivetrainTorques, 'drivetrain_torques', 100)
         self.actuator_pub = self.create_publisher(ActuatorState, 'actuator_state', 100)
+        # The messages are made once and refilled: publish serialises them at once, and
+        # constructing them (each with its header and stamps) took a fifth of the graph's time.
+        self._messages = (ClockMsg(), JointState(), EngineState(), DrivetrainTorques(), ActuatorState())
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(ActuatorCommand, 'actuator_command', self._on_command, 100)
 
@@ -178,42 +181,41 @@ class SimNode(Node):
                          'running' if not self.command_rejected else self.last_rejection)
 
     def _publish(self, t_ns):
-        stamp = time_msg(t_ns)
+        clock, joints, engine, torques, state = self._messages
+        sec, nanosec = divmod(t_ns, 1_000_000_000)
+        for msg in (joints, engine, torques, state):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+        clock.clock.sec, clock.clock.nanosec = sec, nanosec
         s = self.simulation.sample()
-        self.clock_pub.publish(ClockMsg(clock=stamp))
-        joints = JointState()
-        joints.header.stamp = stamp
+        self.clock_pub.publish(clock)
         joints.name = list(s.joint_names)
         joints.position = list(s.joint_positions)
         joints.velocity = list(s.joint_velocities)
         joints.effort = list(s.joint_efforts)
         self.joint_pub.publish(joints)
-        engine = EngineState(crank_angle=s.crank_angle, speed=s.speed, load=s.load,
-                             engine_torque=s.engine_torque, mean_torque=s.mean_torque)
-        engine.header.stamp = stamp
+        engine.crank_angle, engine.speed, engine.load = s.crank_angle, s.speed, s.load
+        engine.engine_torque, engine.mean_torque = s.engine_torque, s.mean_torque
         self.engine_pub.publish(engine)
-        torques = DrivetrainTorques(engine_torque=s.engine_torque, compensation_torque=s.compensation_torque,
-                                    clutch_torque=s.clutch_torque, load_torque=s.load_torque,
-                                    rod_force=s.rod_force, torque_sensor_torque=s.torque_sensor_torque)
-        torques.header.stamp = stamp
+        torques.engine_torque, torques.compensation_torque = s.engine_torque, s.compensation_torque
+        torques.clutch_torque, torques.load_torque = s.clutch_torque, s.load_torque
+        torques.rod_force, torques.torque_sensor_torque = s.rod_force, s.torque_sensor_torque
         self.torque_pub.publish(torques)
-        self.actuator_pub.publish(self._actuator_state(stamp))
+        self._fill_actuator_state(state)
+        self.actuator_pub.publish(state)
 
-    def _actuator_state(self, stamp):
+    def _fill_actuator_state(self, state):
         e, b = self.eccentricity, self.phase
         if self.command_rejected:
-            status = ActuatorState.STATUS_REJECTED
+            state.status = ActuatorState.STATUS_REJECTED
         elif self.saturated:
-            status = ActuatorState.STATUS_AT_LIMIT
+            state.status = ActuatorState.STATUS_AT_LIMIT
         elif e.rate_limited or b.rate_limited:
-            status = ActuatorState.STATUS_RATE_LIMITED
+            state.status = ActuatorState.STATUS_RATE_LIMITED
         else:
-            status = ActuatorState.STATUS_TRACKING
-        state = ActuatorState(status=status, eccentricity=e.position, phase=b.position,
-                              eccentricity_rate=e.rate, phase_rate=b.rate,
-                              eccentricity_command=e.command, phase_command=b.command)
-        state.header.stamp = stamp
-        return state
+            state.status = ActuatorState.STATUS_TRACKING
+        state.eccentricity, state.phase = e.position, b.position
+        state.eccentricity_rate, state.phase_rate = e.rate, b.rate
+        state.eccentricity_command, state.phase_command = e.command, b.command
 
     def _on_command(self, msg):
         e, b = msg.eccentricity, msg.phase
