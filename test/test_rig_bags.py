@@ -5,6 +5,7 @@ import signal
 import sqlite3
 import time
 
+import numpy as np
 import pytest
 from harness import run_kdf, start_kdf, stop
 from kdf_analysis.rig_bag import read_rig_bag
@@ -107,3 +108,30 @@ def test_bad_rig_input_is_one_line(tmp_path):
         result = run_kdf(args)
         assert result.returncode == 2 and expected in result.stderr, (args, result.stderr)
         assert 'Traceback' not in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+
+def test_a_recording_killed_with_sigkill_loses_at_most_its_last_chunk(tmp_path):
+    bag, recovered = tmp_path / 'bag', tmp_path / 'recovered'
+    process = start_kdf(['rig', '--duration', '600', '--bag', str(bag), '--no-progress'], 0, tmp_path)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not (list(bag.glob('*.mcap'))
+                                               and next(bag.glob('*.mcap')).stat().st_size > 5_000_000):
+        time.sleep(0.2)
+    process.send_signal(signal.SIGKILL)
+    process.wait(timeout=20)
+    killed = next(bag.glob('*.mcap')).stat().st_size
+    # The bag was never closed: readers say so in one line and point to kdf recover.
+    result = run_kdf(['orders', str(bag), '--no-progress', '--out', str(tmp_path / 'o')])
+    assert result.returncode == 2 and 'kdf recover' in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+    result = run_kdf(['recover', str(bag), '--out', str(recovered), '--json', '--no-progress'])
+    assert result.returncode == 0, result.stderr
+    counts = json.loads(result.stdout)['messages']
+    assert counts['/joint_states'] == counts['/rig/measurements'] > 0
+    data = read_rig_bag(recovered)
+    # From the first sample on, without gaps...
+    assert data['time'][0] == pytest.approx(2e-4) and data['time'].size == counts['/rig/measurements']
+    assert np.diff(data['time']).max() == pytest.approx(2e-4, abs=1e-9)
+    # ... and at most one chunk (1 MB) short of what the killed file held.
+    per_message = next(recovered.glob('*.mcap')).stat().st_size / sum(counts.values())
+    assert sum(counts.values()) * per_message > killed - 1.1e6

@@ -75,7 +75,10 @@ def open_bag(bag):
         reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
         reader.open()
     except Exception as error:  # rosbags raises several kinds for broken bags
-        raise InputError('BAG', f'{bag} cannot be read as a rosbag2: {_reason(error)}') from None
+        hint = ''
+        if path.is_dir() and not (path / 'metadata.yaml').exists() and any(path.glob('*.mcap')):
+            hint = ' (a recording that was never closed? kdf recover BAG --out NEW reads its complete chunks)'
+        raise InputError('BAG', f'{bag} cannot be read as a rosbag2: {_reason(error)}{hint}') from None
     return reader
 
 

@@ -214,6 +214,16 @@ def build_parser():
     validate.add_argument('--json', action='store_true', help='print the result as one JSON object')
     validate.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
 
+    recover = commands.add_parser(
+        'recover', help='a complete bag from an MCAP recording that was never closed (SIGKILL)',
+        description='Reads the complete chunks of an MCAP recording without index or metadata (its recorder was '
+                    'killed) and writes them into a new, complete bag; the chunk being written when it stopped '
+                    'is lost.')
+    recover.add_argument('bag', metavar='BAG', help='the bag folder (or .mcap file)')
+    recover.add_argument('--out', required=True, help='the new bag folder')
+    recover.add_argument('--json', action='store_true', help='print the result as one JSON object')
+    recover.add_argument('--no-progress', action='store_true', help='do not show progress on stderr')
+
     bench = commands.add_parser('bench', help='measure the speed figures of kdf on this machine',
                                 description='Runs every benchmark and prints one table: what was measured, the '
                                             'figure, the target, and a baseline measured in the same run.')
@@ -362,7 +372,8 @@ COMMANDS = {'run': command_run, 'accuracy': command_accuracy, 'bench': command_b
             'transfer': pure('design_cli', 'transfer'), 'synth': pure('design_cli', 'synth'),
             'table': pure('design_cli', 'table'), 'sweep': pure('design_cli', 'sweep_command'),
             'orders': pure('bag_cli', 'orders'), 'rig': pure('rig_cli', 'rig_command'),
-            'estimate': pure('rig_cli', 'estimate_command'), 'validate-rig': pure('rig_cli', 'validate_command')}
+            'estimate': pure('rig_cli', 'estimate_command'), 'validate-rig': pure('rig_cli', 'validate_command'),
+            'recover': pure('recover', 'command')}
 
 
 if __name__ == '__main__':
