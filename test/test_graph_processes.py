@@ -75,3 +75,43 @@ def test_a_finite_sim_exits_by_itself(ros_domain, tmp_path):
     process = start_kdf(['node', 'sim', '--ros-args', '-p', 'duration:=0.5'], ros_domain, tmp_path)
     code, (_, err) = process.wait(timeout=60), process.communicate()
     assert code == 0, err
+
+
+def test_a_sim_killed_and_restarted_the_controller_falls_back_and_resumes(ros_context, ros_domain, tmp_path):
+    # SIGKILL of the sim mid-run: controller and analysis keep running, the controller falls
+    # back to e = 0 while its input is stale; a new sim starts at time 0 (time jumps back):
+    # both follow it, the controller answering its samples again.
+    sim_args = ['node', 'sim', '--ros-args', '-p', 'real_time_factor:=1.0']
+    control = start_kdf(['node', 'control', '--ros-args', '-p', 'mode:=fixed', '-p', 'fixed.eccentricity:=0.0025'],
+                        ros_domain, tmp_path)
+    analysis = start_kdf(['node', 'analysis'], ros_domain, tmp_path)
+    sim = start_kdf(sim_args, ros_domain, tmp_path)
+    executor = EventsExecutor(context=ros_context)
+    listener = Listener(ros_context)
+    executor.add_node(listener)
+    commands, tracks = listener.messages['actuator_command'], listener.messages['order_tracks']
+    try:
+        assert spin_until(executor, lambda: commands and commands[-1].mode == ActuatorCommand.MODE_FIXED
+                          and commands[-1].eccentricity == pytest.approx(0.0025) and tracks, timeout=60)
+        sim.send_signal(signal.SIGKILL)
+        sim.wait(timeout=20)
+        assert spin_until(executor, lambda: commands[-1].mode == ActuatorCommand.MODE_FALLBACK
+                          and commands[-1].eccentricity == 0.0, timeout=10)
+        assert control.poll() is None and analysis.poll() is None
+        tracks_before = len(tracks)
+        last_stamp = tracks[-1].header.stamp.sec + tracks[-1].header.stamp.nanosec * 1e-9
+        restarted_at = len(commands)
+        sim = start_kdf(sim_args, ros_domain, tmp_path)
+        assert spin_until(executor, lambda: commands[-1].mode == ActuatorCommand.MODE_FIXED
+                          and commands[-1].eccentricity == pytest.approx(0.0025), timeout=60)
+        answered = [c for c in commands[restarted_at:] if c.mode == ActuatorCommand.MODE_FIXED]
+        assert answered and answered[0].input_stamp.sec * 1e9 + answered[0].input_stamp.nanosec < last_stamp * 1e9
+        assert spin_until(executor, lambda: len(tracks) > tracks_before + 2, timeout=30)
+        restarted = tracks[tracks_before:]
+        assert restarted[0].header.stamp.sec + restarted[0].header.stamp.nanosec * 1e-9 < last_stamp
+    finally:
+        executor.shutdown()
+        listener.destroy_node()
+        results = {name: stop(p) for name, p in (('sim', sim), ('control', control), ('analysis', analysis))}
+    for name, result in results.items():
+        assert_clean_exit(result, name)
