@@ -91,15 +91,19 @@ def test_a_sim_killed_and_restarted_the_controller_falls_back_and_resumes(ros_co
     executor.add_node(listener)
     commands, tracks = listener.messages['actuator_command'], listener.messages['order_tracks']
     try:
+        def stamp(msg):
+            return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        # Long enough that the new sim's first tracks come earlier in sim time than the last old one.
         assert spin_until(executor, lambda: commands and commands[-1].mode == ActuatorCommand.MODE_FIXED
-                          and commands[-1].eccentricity == pytest.approx(0.0025) and tracks, timeout=60)
+                          and commands[-1].eccentricity == pytest.approx(0.0025) and tracks
+                          and stamp(tracks[-1]) > 3.0, timeout=60)
         sim.send_signal(signal.SIGKILL)
         sim.wait(timeout=20)
         assert spin_until(executor, lambda: commands[-1].mode == ActuatorCommand.MODE_FALLBACK
                           and commands[-1].eccentricity == 0.0, timeout=10)
         assert control.poll() is None and analysis.poll() is None
         tracks_before = len(tracks)
-        last_stamp = tracks[-1].header.stamp.sec + tracks[-1].header.stamp.nanosec * 1e-9
+        last_stamp = stamp(tracks[-1])
         restarted_at = len(commands)
         sim = start_kdf(sim_args, ros_domain, tmp_path)
         assert spin_until(executor, lambda: commands[-1].mode == ActuatorCommand.MODE_FIXED
@@ -108,7 +112,7 @@ def test_a_sim_killed_and_restarted_the_controller_falls_back_and_resumes(ros_co
         assert answered and answered[0].input_stamp.sec * 1e9 + answered[0].input_stamp.nanosec < last_stamp * 1e9
         assert spin_until(executor, lambda: len(tracks) > tracks_before + 2, timeout=30)
         restarted = tracks[tracks_before:]
-        assert restarted[0].header.stamp.sec + restarted[0].header.stamp.nanosec * 1e-9 < last_stamp
+        assert stamp(restarted[0]) < last_stamp
     finally:
         executor.shutdown()
         listener.destroy_node()
