@@ -57,6 +57,7 @@ class ControlNode(Node):
         self.last_tick_wall = time.monotonic()
         self.stale = False
         self.rejected_inputs = 0
+        self.rejected_tracks = 0
         self.command_pub = self.create_publisher(ActuatorCommand, 'actuator_command', 100)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(EngineState, 'engine_state', self._on_engine_state, 100)
@@ -204,11 +205,24 @@ class ControlNode(Node):
         """A trim step per order estimate of the crankshaft speed at the main order."""
         if not (self.params['trim.enabled'] and self.params['mode'] == 'lookup') or self.stale:
             return
-        if msg.signal != self.params['trim.signal'] or not math.isfinite(msg.speed) or msg.speed <= 0:
+        if msg.signal != self.params['trim.signal']:
             return
         k = self.trim.order
         index = next((i for i, order in enumerate(msg.orders) if abs(order - k) < 1e-9), None)
-        if index is None or not (math.isfinite(msg.amplitudes[index]) and math.isfinite(msg.phases[index])):
+        problem = None
+        if not len(msg.orders) == len(msg.amplitudes) == len(msg.phases):
+            problem = (f'order_tracks rejected: {len(msg.orders)} orders, {len(msg.amplitudes)} amplitudes and '
+                       f'{len(msg.phases)} phases')
+        elif not (math.isfinite(msg.speed) and msg.speed > 0):
+            problem = f'order_tracks rejected: speed {msg.speed!r} rad/s must be finite and positive'
+        elif index is not None and not (math.isfinite(msg.amplitudes[index]) and math.isfinite(msg.phases[index])):
+            problem = f'order_tracks rejected: order {k:g} with amplitude {msg.amplitudes[index]!r} and phase ' \
+                      f'{msg.phases[index]!r}'
+        if problem:
+            self.rejected_tracks += 1
+            self._report(WARN, problem, msg.header.stamp)
+            return
+        if index is None:
             return
         table = self.lookup.at(msg.speed / RPM, self.last_load)
         self.trim.update(msg.speed, msg.amplitudes[index], msg.phases[index], *table)
