@@ -148,4 +148,4 @@ def test_bench_prints_one_table_of_figures():
     names = [row['name'] for row in out['rows']]
     assert any('transfer' in n for n in names) and any('lookup table' in n for n in names)
     for row in out['rows']:
-        assert row['figure'] > 0 and row['unit'] and row['target']
+        assert row['figure'] >= 0 and row['unit'] and row['target']  # a count of lost messages may be 0

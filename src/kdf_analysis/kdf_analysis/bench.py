@@ -161,15 +161,17 @@ def bench_rig(quick):
 
 def bench_estimation(quick):
     """``kdf estimate`` of three parameters on a 10 s noisy recording (2 s at 600 rpm, then
-    600 -> 1500 rpm), the recording made with other values; the time to the fit."""
+    600 -> 1500 rpm; 5 s, 1 s at 600 rpm with --quick), the recording made with other values;
+    the time to the fit and the largest error."""
     import tempfile
 
     from kdf_analysis import rig_fit
     from kdf_analysis.rig_bag import RigBagWriter, read_rig_bag
     from kdf_sim import rig as R
     hidden = R.DEFAULT_RIG.with_values(coupling_stiffness=1.2e4, coupling_damping=3.0, carrier_friction=3.5)
-    schedule = R.SpeedSchedule.ramp(600.0, 1500.0, 8.0, hold=2.0)
     duration = 5.0 if quick else 10.0
+    hold = duration / 5  # the ramp passes the resonance in either length
+    schedule = R.SpeedSchedule.ramp(600.0, 1500.0, duration - hold, hold=hold)
     with tempfile.TemporaryDirectory() as folder:
         signals = R.simulate(hidden, schedule, duration, 5000.0, noise=True, seed=1)
         with RigBagWriter(f'{folder}/bag', 'mcap', hidden.eccentricity, hidden.phase) as writer:
