@@ -188,10 +188,13 @@ def bench_estimation(quick):
 
 
 def bench_graph(quick):
-    """The graph in one process (sim, controller, analysis, a monitor) at
-    1 kHz of sim time on a steady 2000 rpm: unpaced (the real-time factor it reaches) and
-    paced at real time; messages lost per topic, and the latency from each engine_state
-    sample to the command that answers it (wall time, as the monitor sees them)."""
+    """The graph in one process (sim, controller, analysis, the main job's monitor of order
+    tracks and diagnostics) at 1 kHz of sim time on a steady 2000 rpm: unpaced (the real-time
+    factor it reaches) and paced at real time; messages lost on the topics the nodes consume
+    (joint_states by the analysis, engine_state by the controller, actuator_command by the
+    sim), and the loop latency from a sample leaving the sim to the command answering it
+    arriving there (wall time, after the first 0.5 s); the real-time factor from the sim's
+    first sample to its last."""
     import subprocess
     import sys
     rows = []
@@ -205,16 +208,17 @@ def bench_graph(quick):
                                       ROS_DOMAIN_ID=os.environ.get('KDF_BENCH_DOMAIN', '97')))
         summary = json.loads(out.stdout.strip().splitlines()[-1])
         label = 'unpaced' if pace == 0 else 'paced 1x'
-        expected = int(round(seconds * 1000)) + 1
+        expected = summary['messages']['/clock']  # samples sent
         lost = max(expected - summary['messages'][t] for t in ('joint_states', 'engine_state', 'actuator_command'))
         latency = summary['latency_s']
-        rows += [{'name': f'graph 1 kHz one process {label}: real-time factor', 'figure': summary['real_time_factor'],
+        rows += [{'name': f'graph 1 kHz one process {label}: real-time factor', 'figure':
+                  summary['stepping_real_time_factor'],
                   'unit': 'sim s / wall s', 'target': '-' if pace == 0 else '>= 1'},
                  {'name': f'graph 1 kHz one process {label}: messages lost (worst topic)', 'figure': lost,
                   'unit': f'of {expected}', 'target': '0'},
-                 {'name': f'graph 1 kHz one process {label}: latency median', 'figure': latency['median'] * 1e3,
+                 {'name': f'graph 1 kHz one process {label}: loop latency median', 'figure': latency['median'] * 1e3,
                   'unit': 'ms', 'target': '< 5' if pace else '-'},
-                 {'name': f'graph 1 kHz one process {label}: latency p99', 'figure': latency['p99'] * 1e3,
+                 {'name': f'graph 1 kHz one process {label}: loop latency p99', 'figure': latency['p99'] * 1e3,
                   'unit': 'ms', 'target': '< 5' if pace else '-'}]
     return rows
 
@@ -226,7 +230,7 @@ def graph_run(seconds, pace):
     defaults = {'profile.time': [0.0], 'profile.speed_rpm': [2000.0], 'profile.load': [1.0], 'duration': seconds,
                 'real_time_factor': pace}
     _, summary = graph.run(['kdf-bench'], defaults, progress=False)
-    return {k: summary[k] for k in ('real_time_factor', 'messages', 'latency_s')}
+    return {k: summary[k] for k in ('stepping_real_time_factor', 'messages', 'latency_s')}
 
 
 BENCHMARKS = (bench_transfer, bench_table, bench_orders, bench_integrator, bench_sweep, bench_rig, bench_estimation,

@@ -58,6 +58,7 @@ class ControlNode(Node):
         self.stale = False
         self.rejected_inputs = 0
         self.rejected_tracks = 0
+        self.received_inputs = 0  # valid engine_state samples
         self.command_pub = self.create_publisher(ActuatorCommand, 'actuator_command', 100)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(EngineState, 'engine_state', self._on_engine_state, 100)
@@ -173,6 +174,7 @@ class ControlNode(Node):
             self.rejected_inputs += 1
             self._report(ERROR, problem, msg.header.stamp)
             return
+        self.received_inputs += 1
         if self.last_input_ns is not None and t_ns < self.last_input_ns:
             self.last_command_ns = None  # sim time jumped back: the sim restarted
         self.last_input_ns = t_ns

@@ -24,13 +24,16 @@ from .config import load_config
 from .profile import Profile, scenario_from_config
 from .simulation import Simulation, actuators
 from .steady import MAX_STEP
-from .rosutil import DOUBLE_ARRAY, OK, WARN, descriptor, diagnostic, node_main, time_msg
+from .rosutil import DOUBLE_ARRAY, OK, WARN, descriptor, diagnostic, node_main, stamp_ns, time_msg
 from .validation import InputError
 
 # The torque of engine 'harmonic': a 3-cylinder-like mean and 1.5th and 3rd orders (N m).
 DEFAULT_TORQUE = {'mean': 170.0, 'orders': [1.5, 3.0], 'amplitudes': [350.0, 90.0], 'phases': [0.0, 0.0]}
 MAX_STEPS_PER_CALLBACK = 200  # publish periods per timer callback when paced and behind
 
+
+LATENCY_WINDOW = 10_000      # samples awaiting their command at most
+LATENCY_SAMPLES = 1_000_000  # latencies kept at most (8 MB)
 
 class SimNode(Node):
     def __init__(self, defaults=None, **kwargs):
@@ -59,6 +62,13 @@ class SimNode(Node):
         self.real_time_factor = p['real_time_factor']
         self.diagnostics_period_ns = round(p['diagnostics_period'] * 1e9)
         self.steps = 0
+        self.published = 0  # samples published (one per topic each)
+        self.commands_received = 0
+        # Wall time each sample went out, until the command answering it comes back: the loop's
+        # latency sim -> controller -> sim, measured where it closes (bounded: see _on_command).
+        self.sent = {}
+        self.latencies = []
+        self.first_publish_wall = self.last_publish_wall = None
         self.rejected_commands = 0
         self.last_rejection = ''
         self.command_rejected = False
@@ -202,6 +212,14 @@ class SimNode(Node):
         self.torque_pub.publish(torques)
         self._fill_actuator_state(state)
         self.actuator_pub.publish(state)
+        now = time.perf_counter()
+        if not self.published:
+            self.first_publish_wall = now
+        self.last_publish_wall = now
+        self.published += 1
+        self.sent[t_ns] = now
+        if len(self.sent) > LATENCY_WINDOW:
+            del self.sent[next(iter(self.sent))]  # never answered: no controller, or lost
 
     def _fill_actuator_state(self, state):
         e, b = self.eccentricity, self.phase
@@ -218,6 +236,10 @@ class SimNode(Node):
         state.eccentricity_command, state.phase_command = e.command, b.command
 
     def _on_command(self, msg):
+        self.commands_received += 1
+        sent = self.sent.pop(stamp_ns(msg.input_stamp), None)
+        if sent is not None and len(self.latencies) < LATENCY_SAMPLES:
+            self.latencies.append(time.perf_counter() - sent)
         e, b = msg.eccentricity, msg.phase
         problem = None
         if not (math.isfinite(e) and math.isfinite(b)):
