@@ -233,8 +233,95 @@ def graph_run(seconds, pace):
     return {k: summary[k] for k in ('stepping_real_time_factor', 'messages', 'latency_s')}
 
 
+LOG_FIGURES = {
+    'published': r'(\d+) samples published', 'answered': r'(\d+) commands received',
+    'median': r'latency median ([\d.]+) ms', 'p99': r'p99 ([\d.]+) ms', 'pace': r'real-time factor ([\d.]+)',
+    'analysed': r'(\d+) samples received', 'controlled': r'(\d+) engine_state received',
+}
+
+
+def bench_graph_processes(quick):
+    """The graph as three processes (``kdf node sim|control|analysis``, the way a rig runs it)
+    at 1 kHz unpaced and paced, and at 10 kHz unpaced: real-time factor, messages lost on the
+    consumed topics, loop latency (all from the nodes' own counts, logged when they stop), CPU
+    time and peak memory of each process."""
+    import re
+    import signal
+    import subprocess
+    import sys
+    rows = []
+    seconds = 2.0 if quick else 5.0
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
+               ROS_DOMAIN_ID=os.environ.get('KDF_BENCH_DOMAIN', '97'))
+    kdf = [sys.executable, '-m', 'kdf_analysis.cli', 'node']
+    for rate, pace in ((1000, 0.0), (1000, 1.0), (10000, 0.0)):
+        duration = seconds if rate == 1000 else max(1.0, seconds / 2.5)
+        listeners = {name: subprocess.Popen(kdf + [name], env=env, stderr=subprocess.PIPE, text=True)
+                     for name in ('control', 'analysis')}
+        time.sleep(3.0)  # discovery
+        sim = subprocess.Popen(kdf + ['sim', '--ros-args', '-p', f'publish_rate:={rate:.1f}', '-p',
+                                      f'duration:={duration}', '-p', f'real_time_factor:={pace}', '-p',
+                                      'wait_subscribers:=1.0'],
+                               env=env, stderr=subprocess.PIPE, text=True)
+        processes = {'sim': sim, **listeners}
+        peak = {name: 0.0 for name in processes}
+        started = _children_cpu()
+        while sim.poll() is None:  # reaps the sim: its CPU is what the children's count grew by
+            for name, process in processes.items():
+                peak[name] = max(peak[name], _peak_rss(process.pid))
+            time.sleep(0.2)
+        time.sleep(1.0)  # the last samples
+        logs, cpu = {}, {'sim': _children_cpu() - started}
+        for name, process in processes.items():
+            peak[name] = max(peak[name], _peak_rss(process.pid))
+            before = _children_cpu()
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+            logs[name] = process.communicate(timeout=60)[1]
+            if name != 'sim':
+                cpu[name] = _children_cpu() - before
+        figures = {}
+        for text in logs.values():
+            for key, pattern in LOG_FIGURES.items():
+                found = re.search(pattern, text)
+                if found:
+                    figures[key] = float(found.group(1))
+        label = f'graph {rate // 1000} kHz three processes {"paced 1x" if pace else "unpaced"}'
+        lost = {k: figures['published'] - figures.get(k, 0.0) for k in ('analysed', 'controlled', 'answered')}
+        rows += [{'name': f'{label}: real-time factor', 'figure': figures.get('pace', math.nan),
+                  'unit': 'sim s / wall s', 'target': '>= 1' if pace else '-'},
+                 {'name': f'{label}: messages lost (worst topic)', 'figure': max(lost.values()),
+                  'unit': f'of {figures["published"]:.0f} ({lost["analysed"]:.0f} / {lost["controlled"]:.0f} / '
+                          f'{lost["answered"]:.0f})', 'target': '0' if rate == 1000 and pace else '-'},
+                 {'name': f'{label}: loop latency median / p99', 'figure': figures.get('p99', math.nan),
+                  'unit': f'ms p99 (median {figures.get("median", math.nan):.2f})', 'target': '-'},
+                 {'name': f'{label}: CPU s sim / control / analysis', 'figure': cpu['sim'],
+                  'unit': f's ({cpu["control"]:.1f} / {cpu["analysis"]:.1f})', 'target': '-'},
+                 {'name': f'{label}: peak memory sim / control / analysis', 'figure': peak['sim'],
+                  'unit': f'MB ({peak["control"]:.0f} / {peak["analysis"]:.0f})', 'target': '-'}]
+    return rows
+
+
+def _peak_rss(pid):
+    """Peak resident memory (MB) of a running process (Linux), 0 where unknown."""
+    try:
+        with open(f'/proc/{pid}/status', encoding='ascii') as status:
+            for line in status:
+                if line.startswith('VmHWM:'):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return 0.0
+
+
+def _children_cpu():
+    import resource
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 BENCHMARKS = (bench_transfer, bench_table, bench_orders, bench_integrator, bench_sweep, bench_rig, bench_estimation,
-              bench_graph)
+              bench_graph, bench_graph_processes)
 
 
 def run(quick=False, progress=None):

@@ -59,6 +59,7 @@ class ControlNode(Node):
         self.rejected_inputs = 0
         self.rejected_tracks = 0
         self.received_inputs = 0  # valid engine_state samples
+        self.commands_published = 0
         self.command_pub = self.create_publisher(ActuatorCommand, 'actuator_command', 100)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(EngineState, 'engine_state', self._on_engine_state, 100)
@@ -261,6 +262,12 @@ class ControlNode(Node):
         if input_stamp is not None:
             command.input_stamp = input_stamp
         self.command_pub.publish(command)
+        self.commands_published += 1
+
+    def destroy_node(self):
+        self.get_logger().info(f'{self.received_inputs} engine_state received, {self.rejected_inputs} rejected, '
+                               f'{self.commands_published} commands published')
+        return super().destroy_node()
 
     def _report(self, level, message, stamp):
         self.diagnostics_pub.publish(diagnostic(

@@ -61,6 +61,8 @@ class SimNode(Node):
         self.duration = p['duration']
         self.real_time_factor = p['real_time_factor']
         self.diagnostics_period_ns = round(p['diagnostics_period'] * 1e9)
+        self.wait_subscribers = int(p['wait_subscribers'])
+        self.matched_at = None
         self.steps = 0
         self.published = 0  # samples published (one per topic each)
         self.commands_received = 0
@@ -101,6 +103,8 @@ class SimNode(Node):
             'real_time_factor': (0.0, 'Sim seconds per wall second; 0 = as fast as possible', 0.0, 1000.0, False),
             'duration': (0.0, 'Sim time after which the node stops (s); 0 = run until stopped', 0.0, 1e6, True),
             'diagnostics_period': (1.0, 'Period of the status on /diagnostics (s of sim time)', 0.001, 3600.0, True),
+            'wait_subscribers': (0.0, 'Start once joint_states and engine_state have this many subscribers each '
+                                      '(and 0.5 s more: discovery runs both ways); 0 = at once', 0.0, 100.0, True),
             'dyno_bandwidth': (1.0, 'Bandwidth of the dynamometer speed control (Hz)', 1e-3, 100.0, True),
             'engine_gain': (1.0, "Factor on the engine's gas torque: an engine unlike the model the table was "
                                  'made for', 0.0, 10.0, True),
@@ -162,6 +166,15 @@ class SimNode(Node):
         self.pace_steps0 = getattr(self, 'steps', 0)
 
     def _on_timer(self):
+        if not self.started and self.wait_subscribers:
+            needed = self.wait_subscribers
+            if min(self.joint_pub.get_subscription_count(), self.engine_pub.get_subscription_count()) < needed:
+                self.matched_at = None
+                return
+            if self.matched_at is None:
+                self.matched_at = time.monotonic()
+            if time.monotonic() - self.matched_at < 0.5:
+                return
         if not self.started:
             # The initial state goes out from the executor, once the graph's subscriptions exist.
             self.started = True
@@ -266,6 +279,19 @@ class SimNode(Node):
                 'publish_rate_hz': f'{1e9 / self.period_ns:g}', 'substeps': self.substeps,
                 'real_time_factor': self.real_time_factor},
             stamp=time_msg(self.steps * self.period_ns)))
+
+    def destroy_node(self):
+        import numpy as np
+        tail = self.latencies[int(0.5e9 / self.period_ns):]
+        latency = (f'loop latency median {1e3 * np.median(tail):.3f} ms, p99 {1e3 * np.percentile(tail, 99):.3f} ms '
+                   f'after the first 0.5 s' if tail else 'no loop latency (no command answered a sample)')
+        pace = ''
+        if self.published > 1:
+            pace = (f', stepping real-time factor '
+                    f'{(self.published - 1) * self.period_ns * 1e-9 / (self.last_publish_wall - self.first_publish_wall):.3f}')
+        self.get_logger().info(f'{self.published} samples published, {self.commands_received} commands received, '
+                               f'{self.rejected_commands} rejected; {latency}{pace}')
+        return super().destroy_node()
 
     def _finish(self):
         if not self.finished:
