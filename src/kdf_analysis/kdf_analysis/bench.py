@@ -254,11 +254,11 @@ def bench_graph_processes(quick):
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=os.environ.get('KDF_BENCH_DOMAIN', '97'))
     kdf = [sys.executable, '-m', 'kdf_analysis.cli', 'node']
-    for rate, pace in ((1000, 0.0), (1000, 1.0), (10000, 0.0)):
+    runs = ((1000, 1.0),) if quick else ((1000, 0.0), (1000, 1.0), (10000, 0.0))
+    for rate, pace in runs:
         duration = seconds if rate == 1000 else max(1.0, seconds / 2.5)
         listeners = {name: subprocess.Popen(kdf + [name], env=env, stderr=subprocess.PIPE, text=True)
                      for name in ('control', 'analysis')}
-        time.sleep(3.0)  # discovery
         sim = subprocess.Popen(kdf + ['sim', '--ros-args', '-p', f'publish_rate:={rate:.1f}', '-p',
                                       f'duration:={duration}', '-p', f'real_time_factor:={pace}', '-p',
                                       'wait_subscribers:=1.0'],
