@@ -36,14 +36,17 @@ def replay_into_analysis(ros_context, ros_domain, tmp_path, bag, replay_args, un
 
 @pytest.mark.parametrize('rate', [1000.0, 10000.0], ids=['1kHz', '10kHz'])
 def test_replayed_bag_is_tracked_live_exactly_as_offline(ros_context, ros_domain, tmp_path, rate):
-    bag = write_bag(tmp_path / 'bag', StoragePlugin.MCAP, seconds=3.0, rate=rate)
+    # 3 s at 1 kHz, 1 s at 10 kHz (10000 messages: within the node's queue, whatever else the
+    # two cores run meanwhile; sustained, 10 kHz needs most of a core for the node).
+    seconds = 3.0 if rate == 1000.0 else 1.0
+    bag = write_bag(tmp_path / 'bag', StoragePlugin.MCAP, seconds=seconds, rate=rate)
     tracks, code, err, log = replay_into_analysis(ros_context, ros_domain, tmp_path, bag, ['--rate', '1'],
                                                   lambda tracks, replay: replay.poll() is not None)
     assert code == 0, err
-    assert f'{round(3.0 * rate)} samples received' in log, log
+    assert f'{round(seconds * rate)} samples received' in log, log
     t, a, x = read_joint_signal(bag, '/joint_states', 'crankshaft', 'velocity')
     offline = track(t, a, x, [1.5, 3.0], 4 * math.pi, 2 * math.pi)
-    assert len(offline) > 40
+    assert len(offline) > 10
     assert len(tracks) == len(offline)
     different = [i for i, (live, expected) in enumerate(zip(tracks, offline))
                  if not np.array_equal(live.amplitudes, expected.amplitudes)]

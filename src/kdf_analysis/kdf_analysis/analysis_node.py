@@ -61,7 +61,8 @@ class AnalysisNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.track_pub = self.create_publisher(OrderTrack, 'order_tracks', 100)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(JointState, 'joint_states', self._on_joints, 1000)
+        # A deep queue: a 10 kHz stream rides out the node's pauses (a window's transform, GC).
+        self.create_subscription(JointState, 'joint_states', self._on_joints, 10000)
 
     def _on_joints(self, msg):
         self.received += 1

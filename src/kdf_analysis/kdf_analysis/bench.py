@@ -245,69 +245,102 @@ def bench_graph_processes(quick):
     at 1 kHz unpaced and paced, and at 10 kHz unpaced: real-time factor, messages lost on the
     consumed topics, loop latency (all from the nodes' own counts, logged when they stop), CPU
     time and peak memory of each process."""
+    rows = []
+    seconds = 2.0 if quick else 5.0
+    runs = ((1000, 1.0),) if quick else ((1000, 0.0), (1000, 1.0), (10000, 0.0))
+    for rate, pace in runs:
+        duration = seconds if rate == 1000 else max(1.0, seconds / 2.5)
+        run = graph_processes(rate, pace, duration)
+        rows += graph_rows(f'graph {rate // 1000} kHz three processes {"paced 1x" if pace else "unpaced"}', run,
+                           '0' if rate == 1000 and pace else '-', '>= 1' if pace else '-')
+    return rows
+
+
+def soak(seconds, progress=None):
+    """The three-process graph paced at 1 kHz for ``seconds``: the rows of bench_graph_processes
+    and each process's resident memory after the first tenth of the run and at its end."""
+    run = graph_processes(1000, 1.0, seconds, progress)
+    rows = graph_rows(f'soak {seconds:g} s, graph 1 kHz three processes paced 1x', run, '0', '>= 1')
+    samples = run['rss']
+    early = next(r for t, r in samples if t >= 0.1 * seconds) if samples else {}
+    late = samples[-1][1] if samples else {}
+    for name in ('sim', 'control', 'analysis'):
+        rows.append({'name': f'soak: {name} resident memory, after {0.1 * seconds:g} s -> at the end',
+                     'figure': late.get(name, math.nan) - early.get(name, math.nan),
+                     'unit': f'MB growth ({early.get(name, math.nan):.1f} -> {late.get(name, math.nan):.1f})',
+                     'target': '~0'})
+    return rows
+
+
+def graph_rows(label, run, lost_target, pace_target):
+    figures, lost, cpu, peak = run['figures'], run['lost'], run['cpu'], run['peak']
+    return [{'name': f'{label}: real-time factor', 'figure': figures.get('pace', math.nan),
+             'unit': 'sim s / wall s', 'target': pace_target},
+            {'name': f'{label}: messages lost (worst topic)', 'figure': max(lost.values()),
+             'unit': f'of {figures["published"]:.0f} ({lost["analysed"]:.0f} / {lost["controlled"]:.0f} / '
+                     f'{lost["answered"]:.0f})', 'target': lost_target},
+            {'name': f'{label}: loop latency median / p99', 'figure': figures.get('p99', math.nan),
+             'unit': f'ms p99 (median {figures.get("median", math.nan):.2f})', 'target': '-'},
+            {'name': f'{label}: CPU s sim / control / analysis', 'figure': cpu['sim'],
+             'unit': f's ({cpu["control"]:.1f} / {cpu["analysis"]:.1f})', 'target': '-'},
+            {'name': f'{label}: peak memory sim / control / analysis', 'figure': peak['sim'],
+             'unit': f'MB ({peak["control"]:.0f} / {peak["analysis"]:.0f})', 'target': '-'}]
+
+
+def graph_processes(rate, pace, duration, progress=None):
+    """Runs ``kdf node control``, ``kdf node analysis`` and a ``kdf node sim`` of ``duration`` s
+    at ``rate`` Hz (paced at ``pace``, 0 unpaced) that waits for the other two; returns the
+    nodes' logged figures, losses per consumer, CPU s, peak and sampled resident memory (MB)."""
     import re
     import signal
     import subprocess
     import sys
-    rows = []
-    seconds = 2.0 if quick else 5.0
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                ROS_DOMAIN_ID=os.environ.get('KDF_BENCH_DOMAIN', '97'))
     kdf = [sys.executable, '-m', 'kdf_analysis.cli', 'node']
-    runs = ((1000, 1.0),) if quick else ((1000, 0.0), (1000, 1.0), (10000, 0.0))
-    for rate, pace in runs:
-        duration = seconds if rate == 1000 else max(1.0, seconds / 2.5)
-        listeners = {name: subprocess.Popen(kdf + [name], env=env, stderr=subprocess.PIPE, text=True)
-                     for name in ('control', 'analysis')}
-        sim = subprocess.Popen(kdf + ['sim', '--ros-args', '-p', f'publish_rate:={rate:.1f}', '-p',
-                                      f'duration:={duration}', '-p', f'real_time_factor:={pace}', '-p',
-                                      'wait_subscribers:=1.0'],
-                               env=env, stderr=subprocess.PIPE, text=True)
-        processes = {'sim': sim, **listeners}
-        peak = {name: 0.0 for name in processes}
-        started = _children_cpu()
-        while sim.poll() is None:  # reaps the sim: its CPU is what the children's count grew by
-            for name, process in processes.items():
-                peak[name] = max(peak[name], _peak_rss(process.pid))
-            time.sleep(0.2)
-        time.sleep(1.0)  # the last samples
-        logs, cpu = {}, {'sim': _children_cpu() - started}
+    listeners = {name: subprocess.Popen(kdf + [name], env=env, stderr=subprocess.PIPE, text=True)
+                 for name in ('control', 'analysis')}
+    sim = subprocess.Popen(kdf + ['sim', '--ros-args', '-p', f'publish_rate:={rate:.1f}', '-p',
+                                  f'duration:={duration}', '-p', f'real_time_factor:={pace}', '-p',
+                                  'wait_subscribers:=1.0'], env=env, stderr=subprocess.PIPE, text=True)
+    processes = {'sim': sim, **listeners}
+    peak = {name: 0.0 for name in processes}
+    rss, begun = [], time.monotonic()
+    started = _children_cpu()
+    while sim.poll() is None:  # reaps the sim: its CPU is what the children's count grew by
         for name, process in processes.items():
-            peak[name] = max(peak[name], _peak_rss(process.pid))
-            before = _children_cpu()
-            if process.poll() is None:
-                process.send_signal(signal.SIGINT)
-            logs[name] = process.communicate(timeout=60)[1]
-            if name != 'sim':
-                cpu[name] = _children_cpu() - before
-        figures = {}
-        for text in logs.values():
-            for key, pattern in LOG_FIGURES.items():
-                found = re.search(pattern, text)
-                if found:
-                    figures[key] = float(found.group(1))
-        label = f'graph {rate // 1000} kHz three processes {"paced 1x" if pace else "unpaced"}'
-        lost = {k: figures['published'] - figures.get(k, 0.0) for k in ('analysed', 'controlled', 'answered')}
-        rows += [{'name': f'{label}: real-time factor', 'figure': figures.get('pace', math.nan),
-                  'unit': 'sim s / wall s', 'target': '>= 1' if pace else '-'},
-                 {'name': f'{label}: messages lost (worst topic)', 'figure': max(lost.values()),
-                  'unit': f'of {figures["published"]:.0f} ({lost["analysed"]:.0f} / {lost["controlled"]:.0f} / '
-                          f'{lost["answered"]:.0f})', 'target': '0' if rate == 1000 and pace else '-'},
-                 {'name': f'{label}: loop latency median / p99', 'figure': figures.get('p99', math.nan),
-                  'unit': f'ms p99 (median {figures.get("median", math.nan):.2f})', 'target': '-'},
-                 {'name': f'{label}: CPU s sim / control / analysis', 'figure': cpu['sim'],
-                  'unit': f's ({cpu["control"]:.1f} / {cpu["analysis"]:.1f})', 'target': '-'},
-                 {'name': f'{label}: peak memory sim / control / analysis', 'figure': peak['sim'],
-                  'unit': f'MB ({peak["control"]:.0f} / {peak["analysis"]:.0f})', 'target': '-'}]
-    return rows
+            peak[name] = max(peak[name], _memory(process.pid, 'VmHWM'))
+        rss.append((time.monotonic() - begun, {name: _memory(p.pid, 'VmRSS') for name, p in processes.items()}))
+        if progress:
+            progress(min(time.monotonic() - begun, duration), duration)
+        time.sleep(0.2 if duration < 60 else 5.0)
+    time.sleep(1.0)  # the last samples
+    logs, cpu = {}, {'sim': _children_cpu() - started}
+    for name, process in processes.items():
+        peak[name] = max(peak[name], _memory(process.pid, 'VmHWM'))
+        before = _children_cpu()
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+        logs[name] = process.communicate(timeout=60)[1]
+        if name != 'sim':
+            cpu[name] = _children_cpu() - before
+    figures = {}
+    for text in logs.values():
+        for key, pattern in LOG_FIGURES.items():
+            found = re.search(pattern, text)
+            if found:
+                figures[key] = float(found.group(1))
+    lost = {k: figures.get('published', 0.0) - figures.get(k, 0.0) for k in ('analysed', 'controlled', 'answered')}
+    return {'figures': figures, 'lost': lost, 'cpu': cpu, 'peak': peak, 'rss': rss}
 
 
-def _peak_rss(pid):
-    """Peak resident memory (MB) of a running process (Linux), 0 where unknown."""
+def _memory(pid, field):
+    """A memory figure (MB) of a running process from /proc (Linux): VmHWM the peak resident,
+    VmRSS the resident now; 0 where unknown."""
     try:
         with open(f'/proc/{pid}/status', encoding='ascii') as status:
             for line in status:
-                if line.startswith('VmHWM:'):
+                if line.startswith(field + ':'):
                     return int(line.split()[1]) / 1024.0
     except OSError:
         pass

@@ -229,6 +229,9 @@ def build_parser():
                                             'figure, the target, and a baseline measured in the same run.')
     bench.add_argument('--quick', action='store_true', help='smaller sizes (under a minute)')
     bench.add_argument('--json', action='store_true', help='print the rows as one JSON object')
+    bench.add_argument('--soak', type=float, metavar='SECONDS',
+                       help='instead: the graph as three processes paced at 1 kHz for SECONDS (600 for ten '
+                            'minutes), with each process\'s memory growth')
 
     node = commands.add_parser('node', help='start one node alone (as ros2 run would)',
                                description='Starts one node; ROS arguments (--ros-args -p NAME:=VALUE, '
@@ -347,8 +350,14 @@ def command_bench(args, ros):
     from kdf_sim.progress import Progress
 
     from . import bench
-    bar = Progress('kdf bench', len(bench.BENCHMARKS), 'benchmarks')
-    rows = bench.run(args.quick, progress=bar.update)
+    if args.soak is not None:
+        from kdf_sim.validation import in_range
+        seconds = in_range('--soak', args.soak, 5.0, 86400.0, 's')
+        bar = Progress('kdf bench --soak', seconds, 's')
+        rows = bench.soak(seconds, bar.update)
+    else:
+        bar = Progress('kdf bench', len(bench.BENCHMARKS), 'benchmarks')
+        rows = bench.run(args.quick, progress=bar.update)
     bar.close()
     machine = f'{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}'
     if args.json:

@@ -58,7 +58,7 @@ class ReplayNode(Node):
             raise InputError('rate', f'must be in [0, 1000], got {self.rate}')
         self.types, self.duration = bag_topics(self.bag, [t for t in topics if t])
         classes = {topic: message_class(kind) for topic, kind in self.types.items()}
-        qos = QoSProfile(depth=1000)
+        qos = QoSProfile(depth=10000)  # a reliable writer drops what its history overwrites
         self.publishers_ = {topic: self.create_publisher(kind, topic, qos) for topic, kind in classes.items()}
         self.own_clock = '/clock' not in self.types
         self.clock_pub = self.create_publisher(Clock, '/clock', qos) if self.own_clock else None
