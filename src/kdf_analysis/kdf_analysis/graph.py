@@ -111,7 +111,7 @@ def summarise(nodes, wall_time, interrupted):
         'stepping_real_time_factor': sim_time / (sim.last_publish_wall - sim.first_publish_wall)
         if sim.published > 1 else math.nan,
         # After the start-up (discovery, first calls): the first 0.5 s of samples left out.
-        'latency_s': latency_figures(sim.latencies[int(0.5e9 / sim.period_ns):]),
+        'latency_s': latency_figures(sim.latencies()),
     }
 
 
@@ -119,7 +119,7 @@ def latency_figures(latencies):
     """Median, 99th percentile and largest of the loop latencies (s: from a sample leaving the
     sim to the command answering it arriving there), and their count."""
     import numpy as np
-    if not latencies:
+    if not len(latencies):
         return {'count': 0}
     values = np.asarray(latencies)
     return {'count': int(values.size), 'median': float(np.median(values)), 'p99': float(np.percentile(values, 99)),

@@ -7,6 +7,8 @@ wall clock."""
 import math
 import time
 
+import numpy as np
+
 from diagnostic_msgs.msg import DiagnosticArray
 from kdf_msgs.msg import ActuatorCommand, ActuatorState, DrivetrainTorques, EngineState
 from rcl_interfaces.msg import SetParametersResult
@@ -33,7 +35,7 @@ MAX_STEPS_PER_CALLBACK = 200  # publish periods per timer callback when paced an
 
 
 LATENCY_WINDOW = 10_000      # samples awaiting their command at most
-LATENCY_SAMPLES = 1_000_000  # latencies kept at most (8 MB)
+LATENCY_SAMPLES = 100_000    # latencies kept: the last 100 s at 1 kHz (0.8 MB)
 
 class SimNode(Node):
     def __init__(self, defaults=None, **kwargs):
@@ -69,7 +71,10 @@ class SimNode(Node):
         # Wall time each sample went out, until the command answering it comes back: the loop's
         # latency sim -> controller -> sim, measured where it closes (bounded: see _on_command).
         self.sent = {}
-        self.latencies = []
+        # The last LATENCY_SAMPLES loop latencies in a ring of fixed size (a growing list of
+        # floats grew the sim by 23 MB over a 10-minute run).
+        self._latency_ring = np.empty(LATENCY_SAMPLES)
+        self.answered = 0
         self.first_publish_wall = self.last_publish_wall = None
         self.rejected_commands = 0
         self.last_rejection = ''
@@ -251,8 +256,9 @@ class SimNode(Node):
     def _on_command(self, msg):
         self.commands_received += 1
         sent = self.sent.pop(stamp_ns(msg.input_stamp), None)
-        if sent is not None and len(self.latencies) < LATENCY_SAMPLES:
-            self.latencies.append(time.perf_counter() - sent)
+        if sent is not None:
+            self._latency_ring[self.answered % LATENCY_SAMPLES] = time.perf_counter() - sent
+            self.answered += 1
         e, b = msg.eccentricity, msg.phase
         problem = None
         if not (math.isfinite(e) and math.isfinite(b)):
@@ -280,11 +286,19 @@ class SimNode(Node):
                 'real_time_factor': self.real_time_factor},
             stamp=time_msg(self.steps * self.period_ns)))
 
+    def latencies(self, skip_s=0.5):
+        """The loop latencies kept (s), oldest first, without those of the first ``skip_s`` s
+        of samples if they are still kept."""
+        n, ring = self.answered, self._latency_ring
+        if n <= LATENCY_SAMPLES:
+            return ring[min(int(skip_s * 1e9 / self.period_ns), n):n]
+        start = n % LATENCY_SAMPLES
+        return np.concatenate((ring[start:], ring[:start]))
+
     def destroy_node(self):
-        import numpy as np
-        tail = self.latencies[int(0.5e9 / self.period_ns):]
+        tail = self.latencies()
         latency = (f'loop latency median {1e3 * np.median(tail):.3f} ms, p99 {1e3 * np.percentile(tail, 99):.3f} ms '
-                   f'after the first 0.5 s' if tail else 'no loop latency (no command answered a sample)')
+                   f'after the first 0.5 s' if tail.size else 'no loop latency (no command answered a sample)')
         pace = ''
         if self.published > 1:
             pace = (f', stepping real-time factor '
