@@ -234,7 +234,7 @@ def graph_run(seconds, pace):
 
 
 LOG_FIGURES = {
-    'published': r'(\d+) samples published', 'answered': r'(\d+) commands received',
+    'published': r'(\d+) samples published', 'answered': r'\((\d+) answering a sample\)',
     'median': r'latency median ([\d.]+) ms', 'p99': r'p99 ([\d.]+) ms', 'pace': r'real-time factor ([\d.]+)',
     'analysed': r'(\d+) samples received', 'controlled': r'(\d+) engine_state received',
 }

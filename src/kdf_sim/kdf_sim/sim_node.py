@@ -303,8 +303,9 @@ class SimNode(Node):
         if self.published > 1:
             pace = (f', stepping real-time factor '
                     f'{(self.published - 1) * self.period_ns * 1e-9 / (self.last_publish_wall - self.first_publish_wall):.3f}')
-        self.get_logger().info(f'{self.published} samples published, {self.commands_received} commands received, '
-                               f'{self.rejected_commands} rejected; {latency}{pace}')
+        self.get_logger().info(f'{self.published} samples published, {self.commands_received} commands received '
+                               f'({self.answered} answering a sample), {self.rejected_commands} rejected; '
+                               f'{latency}{pace}')
         return super().destroy_node()
 
     def _finish(self):
