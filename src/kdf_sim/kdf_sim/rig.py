@@ -12,19 +12,14 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from . import rig_core as core
-from .designs import Design
-from .mechanism import Geometry, Masses, kinematics
+from .designs import I3_DESIGN, Design
+from .mechanism import kinematics
 from .profile import RPM
 from .validation import InputError, finite, in_range, positive
 
-# Mechanism of the rig: the 3-cylinder design's planet ratio 1.5 (tuned to the 1.5th order),
+# Mechanism of the rig: the 3-cylinder design (planet ratio 1.5, tuned to the 1.5th order)
 # with eccentricity travel to 6 mm (the paper validates at 4 mm).
-RIG_DESIGN = Design(
-    engine='i3_1l0_turbo',
-    geometry=Geometry(r_cg=0.036, r_pg=0.024, crank_radius=0.070, rod_length=0.080),
-    masses=Masses(flywheel=0.08, planet_mass=0.5, planet_inertia=1.5e-4, pin_mass=0.05, rod_mass=0.15,
-                  rod_inertia=1.0e-4, rod_centre=0.5, counterweight_inertia=2.0e-3),
-    eccentricity_max=0.006)
+RIG_DESIGN = I3_DESIGN.with_parameters(eccentricity_max=0.006)
 
 # Parameters a fit may change, with their physical bounds (SI).
 BOUNDS = {
