@@ -6,7 +6,7 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from harness import executor_with, spin_until
 from kdf_control.control_node import ControlNode
-from kdf_msgs.msg import ActuatorCommand, EngineState
+from kdf_msgs.msg import ActuatorCommand, ActuatorState, EngineState
 from kdf_sim.profile import RPM
 from kdf_sim.rosutil import stamp_ns, time_msg
 from rclpy.node import Node
@@ -101,3 +101,30 @@ def test_bad_parameter_updates_are_refused_with_a_reason_and_the_old_value_kept(
     assert control.params['mode'] == 'fixed' and control.get_parameter('fixed.eccentricity').value == E0
     assert control.set_parameters([Parameter('mode', value='off')])[0].successful
     assert control.params['mode'] == 'off'
+
+
+def test_a_new_controller_takes_over_from_the_actuators_state(rig):
+    # The actuators stand at 2 mm, phase -0.3 (a controller ran before): the first engine
+    # states wait for their state, and the commands start from it towards the fixed target.
+    executor, control, engine = rig
+    actuators = engine.create_publisher(ActuatorState, 'actuator_state', 10)
+    assert spin_until(executor, lambda: control.count_publishers('actuator_state') == 1, timeout=5)
+    run(executor, engine, 0, 20, True)
+    assert not engine.commands and control.held_inputs == 20
+    state = ActuatorState(eccentricity=0.002, phase=-0.3)
+    state.header.stamp = time_msg(20 * 1_000_000)
+    actuators.publish(state)
+    assert spin_until(executor, lambda: control.taken_over, timeout=5)
+    run(executor, engine, 20, 40, True)
+    first = engine.commands[0]
+    # One millisecond of the rate limits (0.1 m/s, 2 rad/s) away from the actuators' state.
+    assert first.eccentricity == pytest.approx(0.002, abs=1e-12) and first.phase == pytest.approx(-0.3)
+    assert engine.commands[1].eccentricity == pytest.approx(0.002 + 1e-4)
+    assert spin_until(executor, lambda: control.takeover is None, timeout=5)  # unsubscribed
+
+
+def test_without_a_state_of_the_actuators_the_controller_answers_at_once(rig):
+    executor, control, engine = rig
+    run(executor, engine, 0, 20, True)
+    assert len(engine.commands) == 20 and control.held_inputs == 0
+    assert engine.commands[0].eccentricity == 0.0

@@ -1,5 +1,6 @@
 """The graph across separate processes, each node started as `kdf node X`, and each
 node's clean stop on SIGINT and SIGTERM."""
+import contextlib
 import signal
 
 import pytest
@@ -24,6 +25,23 @@ def assert_clean_exit(result, name):
     assert 'Traceback' not in err and 'Traceback' not in out, err
 
 
+@contextlib.contextmanager
+def listening(context, processes):
+    """(executor, the listener's messages by topic) beside the ``processes`` (a dict, whose
+    entries a test may replace); at the end each process is stopped and must exit cleanly."""
+    executor = EventsExecutor(context=context)
+    listener = Listener(context)
+    executor.add_node(listener)
+    try:
+        yield executor, listener.messages
+    finally:
+        executor.shutdown()
+        listener.destroy_node()
+        results = {name: stop(p) for name, p in processes.items()}
+    for name, result in results.items():
+        assert_clean_exit(result, name)
+
+
 def test_three_processes_exchange_every_topic(ros_context, ros_domain, tmp_path):
     processes = {
         'sim': start_kdf(['node', 'sim', '--ros-args', '-p', 'real_time_factor:=2.0'], ros_domain, tmp_path),
@@ -31,28 +49,17 @@ def test_three_processes_exchange_every_topic(ros_context, ros_domain, tmp_path)
                               '-p', 'fixed.eccentricity:=0.0025'], ros_domain, tmp_path),
         'analysis': start_kdf(['node', 'analysis'], ros_domain, tmp_path),
     }
-    executor = EventsExecutor(context=ros_context)
-    listener = Listener(ros_context)
-    executor.add_node(listener)
-    try:
-        def all_topics():
-            return all(listener.messages[t] for t in TOPICS)
-        assert spin_until(executor, all_topics, timeout=60), \
-            {t: len(m) for t, m in listener.messages.items()}
+    with listening(ros_context, processes) as (executor, messages):
+        assert spin_until(executor, lambda: all(messages[t] for t in TOPICS), timeout=60), \
+            {t: len(m) for t, m in messages.items()}
         # The command ramps at the controller's rate limit to the fixed value.
-        assert spin_until(executor, lambda: listener.messages['actuator_command'][-1].eccentricity
+        assert spin_until(executor, lambda: messages['actuator_command'][-1].eccentricity
                           == pytest.approx(0.0025), timeout=30)
-        assert listener.messages['actuator_command'][-1].mode == ActuatorCommand.MODE_FIXED
-        assert spin_until(executor, lambda: listener.messages['actuator_state'][-1].eccentricity
+        assert messages['actuator_command'][-1].mode == ActuatorCommand.MODE_FIXED
+        assert spin_until(executor, lambda: messages['actuator_state'][-1].eccentricity
                           == pytest.approx(0.0025, rel=1e-3), timeout=30)
-        stamps = [m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec for m in listener.messages['joint_states']]
+        stamps = [m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec for m in messages['joint_states']]
         assert all(b > a for a, b in zip(stamps, stamps[1:]))
-    finally:
-        executor.shutdown()
-        listener.destroy_node()
-        results = {name: stop(p) for name, p in processes.items()}
-    for name, result in results.items():
-        assert_clean_exit(result, name)
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
@@ -82,30 +89,29 @@ def test_a_sim_killed_and_restarted_the_controller_falls_back_and_resumes(ros_co
     # back to e = 0 while its input is stale; a new sim starts at time 0 (time jumps back):
     # both follow it, the controller answering its samples again.
     sim_args = ['node', 'sim', '--ros-args', '-p', 'real_time_factor:=1.0']
-    control = start_kdf(['node', 'control', '--ros-args', '-p', 'mode:=fixed', '-p', 'fixed.eccentricity:=0.0025'],
-                        ros_domain, tmp_path)
-    analysis = start_kdf(['node', 'analysis'], ros_domain, tmp_path)
-    sim = start_kdf(sim_args, ros_domain, tmp_path)
-    executor = EventsExecutor(context=ros_context)
-    listener = Listener(ros_context)
-    executor.add_node(listener)
-    commands, tracks = listener.messages['actuator_command'], listener.messages['order_tracks']
-    try:
+    processes = {
+        'control': start_kdf(['node', 'control', '--ros-args', '-p', 'mode:=fixed',
+                              '-p', 'fixed.eccentricity:=0.0025'], ros_domain, tmp_path),
+        'analysis': start_kdf(['node', 'analysis'], ros_domain, tmp_path),
+        'sim': start_kdf(sim_args, ros_domain, tmp_path)}
+    with listening(ros_context, processes) as (executor, messages):
+        commands, tracks = messages['actuator_command'], messages['order_tracks']
+
         def stamp(msg):
             return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         # Long enough that the new sim's first tracks come earlier in sim time than the last old one.
         assert spin_until(executor, lambda: commands and commands[-1].mode == ActuatorCommand.MODE_FIXED
                           and commands[-1].eccentricity == pytest.approx(0.0025) and tracks
                           and stamp(tracks[-1]) > 3.0, timeout=60)
-        sim.send_signal(signal.SIGKILL)
-        sim.wait(timeout=20)
+        processes['sim'].send_signal(signal.SIGKILL)
+        processes['sim'].wait(timeout=20)
         assert spin_until(executor, lambda: commands[-1].mode == ActuatorCommand.MODE_FALLBACK
                           and commands[-1].eccentricity == 0.0, timeout=10)
-        assert control.poll() is None and analysis.poll() is None
+        assert processes['control'].poll() is None and processes['analysis'].poll() is None
         tracks_before = len(tracks)
         last_stamp = stamp(tracks[-1])
         restarted_at = len(commands)
-        sim = start_kdf(sim_args, ros_domain, tmp_path)
+        processes['sim'] = start_kdf(sim_args, ros_domain, tmp_path)
         assert spin_until(executor, lambda: commands[-1].mode == ActuatorCommand.MODE_FIXED
                           and commands[-1].eccentricity == pytest.approx(0.0025), timeout=60)
         answered = [c for c in commands[restarted_at:] if c.mode == ActuatorCommand.MODE_FIXED]
@@ -113,9 +119,46 @@ def test_a_sim_killed_and_restarted_the_controller_falls_back_and_resumes(ros_co
         assert spin_until(executor, lambda: len(tracks) > tracks_before + 2, timeout=30)
         restarted = tracks[tracks_before:]
         assert stamp(restarted[0]) < last_stamp
-    finally:
-        executor.shutdown()
-        listener.destroy_node()
-        results = {name: stop(p) for name, p in (('sim', sim), ('control', control), ('analysis', analysis))}
-    for name, result in results.items():
-        assert_clean_exit(result, name)
+
+
+@pytest.mark.parametrize('name', ['control', 'analysis'])
+def test_a_node_killed_and_restarted_the_others_keep_running(name, ros_context, ros_domain, tmp_path):
+    # SIGKILL of the controller: the sim keeps stepping and its actuators hold the last valid
+    # command; of the analysis: the controller keeps answering every sample. Restarted, the
+    # node takes up its work again (the controller from where the actuators stand).
+    args = {'sim': ['node', 'sim', '--ros-args', '-p', 'real_time_factor:=1.0'],
+            'control': ['node', 'control', '--ros-args', '-p', 'mode:=fixed', '-p', 'fixed.eccentricity:=0.0025'],
+            'analysis': ['node', 'analysis']}
+    processes = {key: start_kdf(value, ros_domain, tmp_path) for key, value in args.items()}
+    with listening(ros_context, processes) as (executor, messages):
+        commands, tracks, states = messages['actuator_command'], messages['order_tracks'], messages['actuator_state']
+        assert spin_until(executor, lambda: states and states[-1].eccentricity == pytest.approx(0.0025, rel=1e-3)
+                          and len(tracks) > 2, timeout=60)
+        processes[name].send_signal(signal.SIGKILL)
+        processes[name].wait(timeout=20)
+        # Count from a moment after the kill: what was in flight has arrived.
+        spin_until(executor, lambda: False, timeout=0.5)
+        counts = {topic: len(m) for topic, m in messages.items()}
+        spin_until(executor, lambda: False, timeout=2.0)
+        assert all(p.poll() is None for key, p in processes.items() if key != name)
+        # About 2000 samples in 2 s at 1 kHz paced; the sim runs on regardless.
+        assert len(messages['joint_states']) - counts['joint_states'] > 1000
+        if name == 'control':
+            assert len(commands) == counts['actuator_command']
+            held = states[counts['actuator_state']:]
+            assert held and all(s.eccentricity == pytest.approx(0.0025, rel=1e-3) for s in held)
+        else:
+            assert len(tracks) == counts['order_tracks']
+            fresh = commands[counts['actuator_command']:]
+            assert len(fresh) > 1000 and all(c.mode == ActuatorCommand.MODE_FIXED for c in fresh)
+        processes[name] = start_kdf(args[name], ros_domain, tmp_path)
+        if name == 'control':
+            restarted = len(states)
+            assert spin_until(executor, lambda: len(commands) > counts['actuator_command'] + 500
+                              and commands[-1].mode == ActuatorCommand.MODE_FIXED, timeout=60)
+            # It took over from where the actuators stood: no dip of the eccentricity (from
+            # e = 0 it would take 0.25 s at the rate limit to come back).
+            assert min(s.eccentricity for s in states[restarted:]) > 0.0024
+            assert commands[-1].eccentricity == pytest.approx(0.0025)
+        else:
+            assert spin_until(executor, lambda: len(tracks) > counts['order_tracks'] + 2, timeout=60)

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from kdf_sim.mechanism import Geometry, kinematics
+from kdf_sim.mechanism import Geometry, check_assembly, kinematics
 from kdf_sim.validation import InputError
 
 # i = 1.5 (a three-cylinder engine's main order), carrier 60 mm, rod 80 mm, crank 70 mm.
@@ -85,3 +85,26 @@ def test_a_mechanism_that_cannot_assemble_is_named():
         kinematics(GEOMETRY, 0.03, 0.0, PHI)  # beyond the planet radius
     with pytest.raises(InputError, match='mechanism.branch'):
         Geometry(0.036, 0.024, 0.07, 0.08, branch=0)
+
+
+@pytest.mark.parametrize('rod_length', [0.005, 0.011, 0.0131, 0.05, 0.08, 0.1, 0.126, 0.1268, 0.2])
+@pytest.mark.parametrize('e_max', [0.001, 0.003])
+def test_the_static_assembly_check_agrees_with_the_kinematics_at_every_angle(rod_length, e_max):
+    # k = 0.06, a = 0.07: the rod reaches |C| in [|a - l|, a + l]; C sweeps [k - e_max, k + e_max].
+    # check_assembly decides from that closed form; the kinematics over angles and
+    # eccentricities up to e_max must agree (the lengths straddle both toggle limits).
+    geometry = Geometry(0.036, 0.024, 0.070, rod_length)
+    def assembles_everywhere():
+        try:
+            for e in np.linspace(0.0, e_max, 7):
+                kinematics(geometry, e, 0.0, np.linspace(0.0, 4 * math.pi, 2001))
+        except InputError:
+            return False
+        return True
+    try:
+        check_assembly(geometry, e_max)
+        static = True
+    except InputError as error:
+        assert error.field == 'mechanism' and f'rod_length {rod_length:g} m' in str(error)
+        static = False
+    assert static == assembles_everywhere()

@@ -63,3 +63,13 @@ def test_bad_limits_are_named():
         shaper(eccentricity_rate=0.0)
     with pytest.raises(InputError, match='dead_band.phase'):
         shaper(dead_band_phase=-1.0)
+
+
+def test_take_over_starts_from_the_actuators_without_a_step():
+    s = shaper()
+    s.take_over(0.0025, 2 * math.pi / 1.5 + 0.3)  # a phase one period on: the same phase
+    assert (s.eccentricity, s.phase) == (pytest.approx(0.0025), pytest.approx(0.3))
+    e, phase = s.update(0.001, 0.0025, 0.3)
+    assert (e, phase) == (pytest.approx(0.0025), pytest.approx(0.3))
+    s.take_over(0.01, 0.0)  # beyond the travel: held at its end
+    assert s.eccentricity == 0.003

@@ -120,10 +120,9 @@ class AnalysisNode(Node):
             self, level, message, {'received': self.received, 'tracks': self.tracks, 'skipped': self.skipped,
                                    'invalid': self.invalid, 'slow_windows': self.slow}, stamp=stamp))
 
-    def destroy_node(self):
+    def log_counts(self):
         self.get_logger().info(f'{self.received} samples received, {self.tracks} order tracks published, '
                                f'{self.skipped} skipped, {self.invalid} invalid, {self.slow} slow windows')
-        return super().destroy_node()
 
     def _message(self, e):
         msg = OrderTrack(signal=self.signal, unit=UNITS[self.field], speed=e.speed, window_angle=e.window_angle,

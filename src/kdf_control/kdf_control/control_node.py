@@ -9,7 +9,7 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
-from kdf_msgs.msg import ActuatorCommand, EngineState, OrderTrack
+from kdf_msgs.msg import ActuatorCommand, ActuatorState, EngineState, OrderTrack
 from kdf_sim.profile import RPM
 from kdf_sim.rosutil import (DOUBLE_ARRAY, ERROR, OK, WARN, descriptor, diagnostic, node_main, stamp_ns,
                              use_sim_time)
@@ -20,12 +20,12 @@ from rclpy.node import Node
 
 from .lookup import Lookup
 from .shaping import CommandShaper
-from .table import read_design
 from .trim import Trim
 
 MODES = {'off': ActuatorCommand.MODE_OFF, 'fixed': ActuatorCommand.MODE_FIXED,
          'lookup': ActuatorCommand.MODE_LOOKUP}
 WATCHDOG_PERIOD = 0.01  # s of wall time between watchdog checks
+TAKEOVER_WAIT = 0.5  # s of wall time the first command waits at most for the actuators' state
 WALL_GRACE = 2 * WATCHDOG_PERIOD  # s of wall time without input before sim-time staleness counts
 SHAPER_PARAMETERS = {'limits.eccentricity_max': 'eccentricity_max', 'limits.eccentricity_rate': 'eccentricity_rate',
                      'limits.phase_rate': 'phase_rate', 'dead_band.eccentricity': 'dead_band_eccentricity',
@@ -43,7 +43,7 @@ class ControlNode(Node):
             raise InputError('mode', f'{self.params["mode"]!r} is not one of {sorted(MODES)}')
         if self.params['mode'] == 'lookup' and self.lookup is None:
             raise InputError('mode', 'lookup needs a table: set table_file or the table.* parameters')
-        self.design = read_design(self.params['table_file']) if self.params['table_file'] else None
+        self.design = self.lookup.design if self.lookup else None
         self.shaper = self._shaper(self.params)
         self.trim = self._trim(self.params)
         if self.params['trim.enabled'] and self.trim is None:
@@ -62,6 +62,12 @@ class ControlNode(Node):
         self.commands_published = 0
         self.command_pub = self.create_publisher(ActuatorCommand, 'actuator_command', 100)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        # A controller (re)started under a running mechanism takes over from where the actuators
+        # stand: its first command waits for the first actuator_state while one is published.
+        self.takeover = self.create_subscription(ActuatorState, 'actuator_state', self._on_actuator_state, 1)
+        self.taken_over = False
+        self.first_input_wall = None
+        self.held_inputs = 0  # engine states not answered while waiting for the actuators' state
         self.create_subscription(EngineState, 'engine_state', self._on_engine_state, 100)
         self.create_subscription(OrderTrack, 'order_tracks', self._on_order_track, 100)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -186,6 +192,9 @@ class ControlNode(Node):
             self._report(OK, f'engine_state back: mode {self.params["mode"]} resumed', msg.header.stamp)
         if self.last_command_ns is not None and t_ns - self.last_command_ns < self.params['command_period'] * 1e9:
             return
+        if self._awaiting_actuators():
+            self.held_inputs += 1
+            return
         dt = (t_ns - self.last_command_ns) * 1e-9 if self.last_command_ns is not None else 0.0
         self.last_command_ns = t_ns
         mode = self.params['mode']
@@ -203,6 +212,30 @@ class ControlNode(Node):
         self._publish(MODES[mode], e, phase, target, msg.header.stamp, trims)
         if t_ns % 1_000_000_000 < max(1, round(dt * 1e9)):
             self._report(OK, f'mode {mode}', msg.header.stamp)
+
+    def _on_actuator_state(self, msg):
+        if self.taken_over or not (math.isfinite(msg.eccentricity) and math.isfinite(msg.phase)):
+            return
+        if not self.commands_published:
+            self.shaper.take_over(msg.eccentricity, msg.phase)
+            self.get_logger().info(f'took over the actuators at e = {msg.eccentricity:g} m, phase {msg.phase:g} rad '
+                                   f'({self.held_inputs} engine states held for it)')
+        self.taken_over = True
+
+    def _awaiting_actuators(self):
+        """True while the first command waits for the actuators' state: a publisher of it is
+        known, none has arrived (its subscription can match ~0.1 s after engine_state's), for
+        at most TAKEOVER_WAIT of wall time."""
+        if self.taken_over or self.commands_published:
+            return False
+        if self.first_input_wall is None:
+            self.first_input_wall = time.monotonic()
+        if not self.count_publishers('actuator_state'):
+            return False  # no sim or rig reports them (a replayed bag): start from e = 0
+        if time.monotonic() - self.first_input_wall > TAKEOVER_WAIT:
+            self.get_logger().warn(f'no actuator_state within {TAKEOVER_WAIT:g} s: starting from e = 0')
+            return False
+        return True
 
     def _on_order_track(self, msg):
         """A trim step per order estimate of the crankshaft speed at the main order."""
@@ -235,6 +268,10 @@ class ControlNode(Node):
         when the clock has stopped too); the ramp advances with sim time, else wall time."""
         now_ns = self.get_clock().now().nanoseconds
         wall = time.monotonic()
+        if self.takeover is not None and (self.taken_over or self.commands_published):
+            # Done with it (not in its own callback): a 1-10 kHz stream the controller needs no more.
+            self.destroy_subscription(self.takeover)
+            self.takeover = None
         sim_dt = (now_ns - self.last_tick_ns) * 1e-9 if self.last_tick_ns is not None else 0.0
         wall_dt = wall - self.last_tick_wall
         self.last_tick_ns, self.last_tick_wall = now_ns, wall
@@ -264,10 +301,10 @@ class ControlNode(Node):
         self.command_pub.publish(command)
         self.commands_published += 1
 
-    def destroy_node(self):
+    def log_counts(self):
         self.get_logger().info(f'{self.received_inputs} engine_state received, {self.rejected_inputs} rejected, '
-                               f'{self.commands_published} commands published')
-        return super().destroy_node()
+                               f'{self.commands_published} commands published, {self.held_inputs} held for the '
+                               f'actuators\' state')
 
     def _report(self, level, message, stamp):
         self.diagnostics_pub.publish(diagnostic(

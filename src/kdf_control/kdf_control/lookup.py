@@ -9,7 +9,57 @@ import math
 import numpy as np
 import yaml
 
+from kdf_sim.designs import Design
+from kdf_sim.mechanism import Geometry, Masses
 from kdf_sim.validation import InputError, finite
+
+
+# What ``kdf table`` writes; the controller needs the first five.
+REQUIRED_KEYS = ('speed_rpm', 'load', 'eccentricity', 'phase', 'eccentricity_max')
+TABLE_KEYS = REQUIRED_KEYS + ('format', 'engine', 'phase_period', 'geometry', 'masses', 'saturated',
+                              'relative_residual', 'main_order_residual')
+
+
+def read_table_file(path):
+    """The mapping in a table file, with every required key and no unknown one (a misspelt key
+    would otherwise be ignored)."""
+    try:
+        with open(path, encoding='utf-8') as stream:
+            data = yaml.safe_load(stream)
+    except OSError as error:
+        raise InputError('table', f'cannot read {path}: {error.strerror}') from None
+    except yaml.YAMLError:
+        raise InputError('table', f'{path} is not valid YAML') from None
+    if not isinstance(data, dict):
+        raise InputError('table', f'{path} does not hold a lookup table')
+    for key in data:
+        if key not in TABLE_KEYS:
+            raise InputError(f'table.{key}', f'unknown key in {path} (allowed: {", ".join(TABLE_KEYS)})')
+    for key in REQUIRED_KEYS:
+        if key not in data:
+            raise InputError(f'table.{key}', f'missing in {path}')
+    return data
+
+
+def recorded_design(data, path):
+    """The design a table file records (geometry, masses, e_max, engine), or None when it does
+    not record one (a table made elsewhere)."""
+    if not {'geometry', 'masses', 'engine'} <= set(data):
+        return None
+    for key, kind in (('geometry', Geometry), ('masses', Masses)):
+        if not isinstance(data[key], dict):
+            raise InputError(f'table.{key}', f'must be a mapping, got {type(data[key]).__name__}')
+        for name in data[key]:
+            if name not in kind.__dataclass_fields__:
+                raise InputError(f'table.{key}.{name}', f'unknown field (allowed: '
+                                                        f'{", ".join(kind.__dataclass_fields__)})')
+    try:
+        return Design(engine=data['engine'], geometry=Geometry(**data['geometry']), masses=Masses(**data['masses']),
+                      eccentricity_max=data['eccentricity_max'])
+    except InputError as error:
+        raise error.within('', 'table') from None
+    except TypeError as error:
+        raise InputError('table', f'{path}: geometry or masses incomplete ({error})') from None
 
 
 class Lookup:
@@ -19,40 +69,35 @@ class Lookup:
         shape = (self.speed_rpm.size, self.load.size)
         self.eccentricity = _grid('eccentricity', eccentricity, shape)
         self.phase = _grid('phase', phase, shape)
-        self.eccentricity_max = finite('eccentricity_max', eccentricity_max)
+        self.eccentricity_max = finite('table.eccentricity_max', eccentricity_max)
         if self.eccentricity_max <= 0:
-            raise InputError('eccentricity_max', f'must be > 0 m, got {self.eccentricity_max:g}')
+            raise InputError('table.eccentricity_max', f'must be > 0 m, got {self.eccentricity_max:g}')
         bad = (self.eccentricity < 0) | (self.eccentricity > self.eccentricity_max * (1 + 1e-9))
         if bad.any():
             i, j = np.argwhere(bad)[0]
             raise InputError(f'table.eccentricity[{i}][{j}]', f'must be in [0, {self.eccentricity_max:g}] m, '
                                                         f'got {self.eccentricity[i, j]:g}')
-        self.phase_period = finite('phase_period', phase_period)
+        self.phase_period = finite('table.phase_period', phase_period)
         if self.phase_period <= 0:
-            raise InputError('phase_period', f'must be > 0 rad, got {self.phase_period:g}')
+            raise InputError('table.phase_period', f'must be > 0 rad, got {self.phase_period:g}')
+        self.design = None  # the mechanism the table was made for, where it is known
 
     @classmethod
     def from_file(cls, path):
-        try:
-            with open(path, encoding='utf-8') as stream:
-                data = yaml.safe_load(stream)
-        except OSError as error:
-            raise InputError('table', f'cannot read {path}: {error.strerror}') from None
-        except yaml.YAMLError:
-            raise InputError('table', f'{path} is not valid YAML') from None
-        if not isinstance(data, dict):
-            raise InputError('table', f'{path} does not hold a lookup table')
-        for key in ('speed_rpm', 'load', 'eccentricity', 'phase', 'eccentricity_max'):
-            if key not in data:
-                raise InputError(f'table.{key}', f'missing in {path}')
-        return cls(data['speed_rpm'], data['load'], data['eccentricity'], data['phase'], data['eccentricity_max'],
-                   data.get('phase_period', 2 * math.pi))
+        """The table in a file of ``kdf table``, with the design it records (checked too)."""
+        data = read_table_file(path)
+        lookup = cls(data['speed_rpm'], data['load'], data['eccentricity'], data['phase'], data['eccentricity_max'],
+                     data.get('phase_period', 2 * math.pi))
+        lookup.design = recorded_design(data, path)
+        return lookup
 
     @classmethod
     def from_table(cls, table):
         """From a ``kdf_control.table.LookupTable``."""
-        return cls(table.speed_rpm, table.load, table.eccentricity, table.phase, table.design.eccentricity_max,
-                   table.phase_period)
+        lookup = cls(table.speed_rpm, table.load, table.eccentricity, table.phase, table.design.eccentricity_max,
+                     table.phase_period)
+        lookup.design = table.design
+        return lookup
 
     @classmethod
     def from_flat(cls, speed_rpm, load, eccentricity, phase, eccentricity_max, phase_period):
@@ -96,6 +141,12 @@ def _axis(field, values):
 
 
 def _grid(field, values, shape):
+    if isinstance(values, list):
+        for i, row in enumerate(values):
+            if not isinstance(row, list) or len(row) != shape[1]:
+                size = len(row) if isinstance(row, list) else 'a scalar'
+                raise InputError(f'table.{field}[{i}]', f'must be a row of {shape[1]} values (one per load), '
+                                                        f'got {size}')
     try:
         values = np.asarray(values, dtype=float)
     except (TypeError, ValueError):

@@ -40,6 +40,13 @@ class CommandShaper:
         self.phase = _wrap(self.phase + _limit(turn, self.phase_rate * dt), self.phase_period)
         return self.eccentricity, self.phase
 
+    def take_over(self, eccentricity, phase):
+        """Starts from where the actuators stand (a controller restarted under a running
+        mechanism), not from e = 0: no step in the compensation."""
+        self.eccentricity = min(max(eccentricity, 0.0), self.eccentricity_max)
+        self.phase = _wrap(phase, self.phase_period)
+        self.target = (self.eccentricity, self.phase)
+
     def fall_back(self, dt):
         """The command after ``dt`` seconds of the fall-back ramp to e = 0."""
         self.eccentricity -= min(self.eccentricity, self.fallback_rate * dt)

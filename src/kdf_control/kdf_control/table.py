@@ -111,17 +111,3 @@ def _axis(field, values, low, high):
     if np.any(np.diff(values) <= 0):
         raise InputError(field, 'values must increase')
     return values
-
-
-def read_design(path):
-    """The design a table file was made for (its geometry, masses and e_max), or None when
-    the file does not record one."""
-    with open(path, encoding='utf-8') as stream:
-        data = yaml.safe_load(stream)
-    if not isinstance(data, dict) or not {'geometry', 'masses', 'eccentricity_max', 'engine'} <= set(data):
-        return None
-    try:
-        return Design(engine=data['engine'], geometry=Geometry(**data['geometry']), masses=Masses(**data['masses']),
-                      eccentricity_max=data['eccentricity_max'])
-    except TypeError:
-        raise InputError('table', f'{path}: geometry or masses have unknown fields') from None

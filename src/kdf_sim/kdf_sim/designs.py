@@ -2,7 +2,7 @@
 engine it is made for. The built-in designs fit the built-in engines."""
 from dataclasses import dataclass, replace
 
-from .mechanism import Geometry, Masses
+from .mechanism import Geometry, Masses, check_assembly
 from .validation import InputError, in_range
 
 
@@ -15,6 +15,7 @@ class Design:
 
     def __post_init__(self):
         in_range('design.eccentricity_max', self.eccentricity_max, 0.0, self.geometry.r_pg, 'm', low_open=True)
+        check_assembly(self.geometry, self.eccentricity_max)
 
     def with_parameters(self, **values):
         """A copy with some parameters changed, by name: ``flywheel`` and the other mass

@@ -11,6 +11,7 @@ With the complex position ``C = k exp(j phi) + e exp(j (phi + chi))``, ``chi = i
 ``psi = arg C + s arccos((a^2 + |C|^2 - l^2) / (2 a |C|))``, ``s = +1 or -1`` the assembly
 branch. ``psi'`` and ``psi''`` (derivatives by ``phi``) are analytic. All lengths in m,
 angles in rad."""
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -122,6 +123,22 @@ def kinematics(geometry, eccentricity, phase, phi):
     return Kinematics(phi=phi, psi=psi, dpsi=dpsi, ddpsi=ddpsi, b=b, c=c, d=d, db=db, dc=dc, dd=dd,
                       ddb=ddb, ddc=ddc, ddd=ddd, rod_angle=np.angle(rod), drod_angle=w.imag,
                       ddrod_angle=dw.imag)
+
+
+def check_assembly(geometry, eccentricity_max):
+    """InputError unless the mechanism assembles (away from a toggle) at every angle for every
+    eccentricity up to ``eccentricity_max``: then |C| sweeps [k - e_max, k + e_max] (e_max <= r_pg < k,
+    so C never reaches A)."""
+    g = geometry
+    k, a, l = g.carrier, g.crank_radius, g.rod_length
+    rho = np.array([k - eccentricity_max, k + eccentricity_max])
+    # u(rho) is increasing for a < l, else convex with its minimum at sqrt(a^2 - l^2):
+    # the ends and that point bound it.
+    if a > l and rho[0] <= math.sqrt(a * a - l * l) <= rho[-1]:
+        rho = np.append(rho, math.sqrt(a * a - l * l))
+    u = (a * a + rho * rho - l * l) / (2 * a * rho)
+    if np.any(np.abs(u) > 1 - TOGGLE_MARGIN):
+        raise InputError('mechanism', _assembly_message(g, eccentricity_max, rho))
 
 
 def _assembly_message(g, e, rho):

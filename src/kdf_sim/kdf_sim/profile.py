@@ -61,7 +61,10 @@ def scenario_from_config(config):
     check_sections(config, {'run'})
     run = section(config, 'run', {'profile', 'duration'}, required=('profile',))
     profile = section(run, 'profile', {'time', 'speed_rpm', 'load'}, ('time', 'speed_rpm', 'load'), 'run')
-    checked = Profile(*(as_list(f'run.profile.{key}', profile[key]) for key in ('time', 'speed_rpm', 'load')))
+    try:
+        checked = Profile(*(as_list(f'run.profile.{key}', profile[key]) for key in ('time', 'speed_rpm', 'load')))
+    except InputError as error:
+        raise error.within('profile', 'run.profile') from None
     duration = in_range('run.duration', run.get('duration', checked.end_time), 0.0, 1e6, 's', low_open=True)
     return {'profile.time': checked.time, 'profile.speed_rpm': [w / RPM for w in checked.speed],
             'profile.load': checked.load, 'duration': duration}

@@ -13,7 +13,6 @@ import numpy as np
 
 from . import rig_core as core
 from .designs import I3_DESIGN, Design
-from .mechanism import kinematics
 from .profile import RPM
 from .validation import InputError, finite, in_range, positive
 
@@ -69,8 +68,6 @@ class RigParameters:
                 positive(f'rig.{f.name}', value) if f.name != 'drive_damping' else in_range(
                     'rig.drive_damping', value, 0.0, 100.0)
         finite('rig.phase', self.phase)
-        # The mechanism must assemble at this eccentricity.
-        kinematics(self.design.geometry, self.eccentricity, self.phase, np.linspace(0.0, 4 * np.pi, 721))
 
     def with_values(self, **values):
         """A copy with some fields changed (names as the fields); InputError for others."""

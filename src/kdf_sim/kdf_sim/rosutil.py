@@ -1,5 +1,6 @@
 """Plumbing shared by the kdf nodes: sim-time stamps, diagnostics, parameter
 declaration with ranges, and a main loop that shuts down cleanly on Ctrl-C / SIGTERM."""
+import difflib
 import math
 import signal
 import sys
@@ -91,6 +92,19 @@ class Slicer:
         self.executor.spin_until_future_complete(self.future, timeout_sec=10 * SLICE)
 
 
+def check_overrides(nodes):
+    """InputError for a parameter given on the command line or in a parameter file that no
+    node of the process declares: ROS would ignore it silently, and a typo (``real_time_factr``)
+    would leave the default in force unnoticed."""
+    # rclpy keeps the resolved overrides (from -p and --params-file) of each node here only.
+    declared = set().union(*(node._parameters for node in nodes))
+    for node in nodes:
+        for name in sorted(set(node._parameter_overrides) - declared):
+            close = difflib.get_close_matches(name, sorted(node._parameters), n=1)
+            hint = f'; did you mean {close[0]}?' if close else ''
+            raise InputError(f'{node.get_name()}:{name}', f'is not a parameter of {node.get_name()}{hint}')
+
+
 def spin(nodes_factory, args=None, done=None, tick=None, finish=None):
     """Initialises rclpy with ``args`` (ROS arguments included), builds the nodes, spins
     them in one executor until ``done(nodes)`` is true or the process is interrupted
@@ -118,6 +132,7 @@ def spin(nodes_factory, args=None, done=None, tick=None, finish=None):
     code, result, interrupted = 0, None, False
     try:
         nodes = nodes_factory()
+        check_overrides(nodes)
         for node in nodes:
             executor.add_node(node)
         slicer.append(Slicer(executor, nodes[0]))
@@ -139,6 +154,8 @@ def spin(nodes_factory, args=None, done=None, tick=None, finish=None):
             result = finish(nodes, interrupted)
         executor.shutdown()
         for node in nodes:
+            if code == 0 and hasattr(node, 'log_counts'):
+                node.log_counts()  # what it did: the figures of kdf bench
             node.destroy_node()
         rclpy.try_shutdown()
         for sig, handler in previous.items():

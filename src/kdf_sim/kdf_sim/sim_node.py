@@ -221,15 +221,17 @@ class SimNode(Node):
         joints.velocity = list(s.joint_velocities)
         joints.effort = list(s.joint_efforts)
         self.joint_pub.publish(joints)
-        engine.crank_angle, engine.speed, engine.load = s.crank_angle, s.speed, s.load
-        engine.engine_torque, engine.mean_torque = s.engine_torque, s.mean_torque
-        self.engine_pub.publish(engine)
         torques.engine_torque, torques.compensation_torque = s.engine_torque, s.compensation_torque
         torques.clutch_torque, torques.load_torque = s.clutch_torque, s.load_torque
         torques.rod_force, torques.torque_sensor_torque = s.rod_force, s.torque_sensor_torque
         self.torque_pub.publish(torques)
+        # The actuators' state before the engine state the controller answers: a controller
+        # that starts takes over from it.
         self._fill_actuator_state(state)
         self.actuator_pub.publish(state)
+        engine.crank_angle, engine.speed, engine.load = s.crank_angle, s.speed, s.load
+        engine.engine_torque, engine.mean_torque = s.engine_torque, s.mean_torque
+        self.engine_pub.publish(engine)
         now = time.perf_counter()
         if not self.published:
             self.first_publish_wall = now
@@ -295,7 +297,7 @@ class SimNode(Node):
         start = n % LATENCY_SAMPLES
         return np.concatenate((ring[start:], ring[:start]))
 
-    def destroy_node(self):
+    def log_counts(self):
         tail = self.latencies()
         latency = (f'loop latency median {1e3 * np.median(tail):.3f} ms, p99 {1e3 * np.percentile(tail, 99):.3f} ms '
                    f'after the first 0.5 s' if tail.size else 'no loop latency (no command answered a sample)')
@@ -306,7 +308,6 @@ class SimNode(Node):
         self.get_logger().info(f'{self.published} samples published, {self.commands_received} commands received '
                                f'({self.answered} answering a sample), {self.rejected_commands} rejected; '
                                f'{latency}{pace}')
-        return super().destroy_node()
 
     def _finish(self):
         if not self.finished:
