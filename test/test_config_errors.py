@@ -187,6 +187,8 @@ ROS_CASES = [
     ('wrong type: text for a number', 'sim', {'publish_rate': 'fast'}, 'publish_rate'),
     ('wrong type: a number for a list', 'sim', {'profile.speed_rpm': 2000.0}, 'profile.speed_rpm'),
     ('out of range', 'sim', {'step_size': 1.0}, 'step_size'),
+    ('control rate not a divisor of the sample rate', 'sim', {'publish_rate': 10000.0, 'control_rate': 3000.0},
+     'control_rate'),
     ('negative inertia', 'control', {'trim.inertia': -0.155}, 'trim.inertia'),
     ('table as parameters with a hole', 'control',
      {'mode': 'lookup', 'table.speed_rpm': [1000.0, 2000.0], 'table.load': [0.0, 1.0],

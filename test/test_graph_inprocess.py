@@ -102,3 +102,19 @@ def test_a_bad_command_is_rejected_and_the_sim_keeps_running(graph, ros_context)
     assert spin_until(executor, lambda: any('rejected' in s.message for d in probe.messages['/diagnostics']
                                             for s in d.status), timeout=10)
     assert spin_until(executor, lambda: sim.finished, timeout=60)
+
+
+def test_the_operating_point_at_the_control_rate(ros_context):
+    # 10 kHz samples with the operating point at 1 kHz: joint states and torques every
+    # 0.1 ms, engine state, actuator state and /clock every 1 ms, each answered by a command.
+    sim = SimNode(context=ros_context, defaults={'duration': 0.2, 'publish_rate': 10000.0, 'control_rate': 1000.0})
+    probe = Probe(context=ros_context)
+    with executor_with(ros_context, sim, ControlNode(context=ros_context), probe) as executor:
+        assert spin_until(executor, lambda: sim.finished, timeout=60)
+        spin_until(executor, lambda: sim.answered == 201, timeout=5)
+    every = {topic: [stamp(m) for m in probe.messages[topic]] for topic in
+             ('joint_states', 'drivetrain_torques', 'engine_state', 'actuator_state', '/clock')}
+    for topic, period_ns in (('joint_states', 100_000), ('drivetrain_torques', 100_000), ('engine_state', 1_000_000),
+                             ('actuator_state', 1_000_000), ('/clock', 1_000_000)):
+        assert every[topic] == list(range(0, 200_000_001, period_ns)), topic
+    assert sim.published == 2001 and sim.controls == sim.answered == 201

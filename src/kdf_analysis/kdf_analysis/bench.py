@@ -208,7 +208,7 @@ def bench_graph(quick):
                                       ROS_DOMAIN_ID=os.environ.get('KDF_BENCH_DOMAIN', '97')))
         summary = json.loads(out.stdout.strip().splitlines()[-1])
         label = 'unpaced' if pace == 0 else 'paced 1x'
-        expected = summary['messages']['/clock']  # samples sent
+        expected = summary['messages']['/clock']  # samples sent (all with the operating point at 1 kHz)
         lost = max(expected - summary['messages'][t] for t in ('joint_states', 'engine_state', 'actuator_command'))
         latency = summary['latency_s']
         rows += [{'name': f'graph 1 kHz one process {label}: real-time factor', 'figure':
@@ -234,7 +234,8 @@ def graph_run(seconds, pace):
 
 
 LOG_FIGURES = {
-    'published': r'(\d+) samples published', 'answered': r'\((\d+) answering a sample\)',
+    'published': r'(\d+) samples published', 'controls': r'\((\d+) with the operating point\)',
+    'answered': r'\((\d+) answering a sample\)',
     'median': r'latency median ([\d.]+) ms', 'p99': r'p99 ([\d.]+) ms', 'pace': r'real-time factor ([\d.]+)',
     'analysed': r'(\d+) samples received', 'controlled': r'(\d+) engine_state received',
 }
@@ -247,27 +248,44 @@ def bench_graph_processes(quick):
     time and peak memory of each process."""
     rows = []
     seconds = 2.0 if quick else 5.0
-    runs = ((1000, 1.0),) if quick else ((1000, 0.0), (1000, 1.0), (10000, 0.0))
-    for rate, pace in runs:
+    # (sample rate, pace, control_rate): at 10 kHz with every topic at the sample rate, and with
+    # the operating point (engine_state, actuator_state, /clock) at 1 kHz.
+    runs = ((1000, 1.0, 0),) if quick else ((1000, 0.0, 0), (1000, 1.0, 0), (10000, 0.0, 0), (10000, 0.0, 1000))
+    for rate, pace, control_rate in runs:
         duration = seconds if rate == 1000 else max(1.0, seconds / 2.5)
-        run = graph_processes(rate, pace, duration)
-        rows += graph_rows(f'graph {rate // 1000} kHz three processes {"paced 1x" if pace else "unpaced"}', run,
-                           '0' if rate == 1000 and pace else '-', '>= 1' if pace else '-')
+        run = graph_processes(rate, pace, duration, control_rate=control_rate)
+        control = f', operating point at {control_rate // 1000} kHz' if control_rate else ''
+        rows += graph_rows(f'graph {rate // 1000} kHz{control} three processes {"paced 1x" if pace else "unpaced"}',
+                           run, '0' if rate == 1000 and pace else '-', '>= 1' if pace else '-')
     return rows
 
 
-def soak(seconds, progress=None):
+def soak(seconds, progress=None, out='kdf-soak'):
     """The three-process graph paced at 1 kHz for ``seconds``: the rows of bench_graph_processes
-    and each process's resident memory after the first tenth of the run and at its end."""
+    and each process's resident memory growth from the first tenth of the run to its middle
+    and from the middle to the end (a leak grows in both halves; a warm-up only in the first).
+    Writes the resident memory over time to OUT.csv and OUT.png."""
+    from .plots import memory_plot
     run = graph_processes(1000, 1.0, seconds, progress)
     rows = graph_rows(f'soak {seconds:g} s, graph 1 kHz three processes paced 1x', run, '0', '>= 1')
     samples = run['rss']
-    early = next(r for t, r in samples if t >= 0.1 * seconds) if samples else {}
-    late = samples[-1][1] if samples else {}
-    for name in ('sim', 'control', 'analysis'):
-        rows.append({'name': f'soak: {name} resident memory, after {0.1 * seconds:g} s -> at the end',
-                     'figure': late.get(name, math.nan) - early.get(name, math.nan),
-                     'unit': f'MB growth ({early.get(name, math.nan):.1f} -> {late.get(name, math.nan):.1f})',
+    names = ('sim', 'control', 'analysis')
+    with open(f'{out}.csv', 'w', encoding='utf-8') as stream:
+        stream.write('time_s,' + ','.join(f'{name}_rss_mb' for name in names) + '\n')
+        for t, rss in samples:
+            stream.write(f'{t:.1f},' + ','.join(f'{rss[name]:.2f}' for name in names) + '\n')
+    memory_plot(samples, names, f'kdf bench --soak {seconds:g}: resident memory, three processes paced at 1 kHz',
+                f'{out}.png')
+
+    def at(fraction):
+        return next((r for t, r in samples if t >= fraction * seconds), samples[-1][1]) if samples else {}
+    early, middle, late = at(0.1), at(0.5), samples[-1][1] if samples else {}
+    for name in names:
+        first = middle.get(name, math.nan) - early.get(name, math.nan)
+        rows.append({'name': f'soak: {name} resident memory, {0.5 * seconds:g} s -> the end',
+                     'figure': late.get(name, math.nan) - middle.get(name, math.nan),
+                     'unit': f'MB growth ({0.1 * seconds:g} s -> {0.5 * seconds:g} s: {first:+.1f}; '
+                             f'{early.get(name, math.nan):.1f} -> {late.get(name, math.nan):.1f})',
                      'target': '~0'})
     return rows
 
@@ -277,8 +295,8 @@ def graph_rows(label, run, lost_target, pace_target):
     return [{'name': f'{label}: real-time factor', 'figure': figures.get('pace', math.nan),
              'unit': 'sim s / wall s', 'target': pace_target},
             {'name': f'{label}: messages lost (worst topic)', 'figure': max(lost.values()),
-             'unit': f'of {figures["published"]:.0f} ({lost["analysed"]:.0f} / {lost["controlled"]:.0f} / '
-                     f'{lost["answered"]:.0f})', 'target': lost_target},
+             'unit': f'of {figures["published"]:.0f} / {figures["controls"]:.0f} ({lost["analysed"]:.0f} / '
+                     f'{lost["controlled"]:.0f} / {lost["answered"]:.0f})', 'target': lost_target},
             {'name': f'{label}: loop latency median / p99', 'figure': figures.get('p99', math.nan),
              'unit': f'ms p99 (median {figures.get("median", math.nan):.2f})', 'target': '-'},
             {'name': f'{label}: CPU s sim / control / analysis', 'figure': cpu['sim'],
@@ -287,7 +305,7 @@ def graph_rows(label, run, lost_target, pace_target):
              'unit': f'MB ({peak["control"]:.0f} / {peak["analysis"]:.0f})', 'target': '-'}]
 
 
-def graph_processes(rate, pace, duration, progress=None):
+def graph_processes(rate, pace, duration, progress=None, control_rate=0):
     """Runs ``kdf node control``, ``kdf node analysis`` and a ``kdf node sim`` of ``duration`` s
     at ``rate`` Hz (paced at ``pace``, 0 unpaced) that waits for the other two; returns the
     nodes' logged figures, losses per consumer, CPU s, peak and sampled resident memory (MB)."""
@@ -302,7 +320,8 @@ def graph_processes(rate, pace, duration, progress=None):
                  for name in ('control', 'analysis')}
     sim = subprocess.Popen(kdf + ['sim', '--ros-args', '-p', f'publish_rate:={rate:.1f}', '-p',
                                   f'duration:={duration}', '-p', f'real_time_factor:={pace}', '-p',
-                                  'wait_subscribers:=1.0'], env=env, stderr=subprocess.PIPE, text=True)
+                                  f'control_rate:={control_rate:.1f}', '-p', 'wait_subscribers:=1.0'],
+                           env=env, stderr=subprocess.PIPE, text=True)
     processes = {'sim': sim, **listeners}
     peak = {name: 0.0 for name in processes}
     rss, begun = [], time.monotonic()
@@ -330,7 +349,9 @@ def graph_processes(rate, pace, duration, progress=None):
             found = re.search(pattern, text)
             if found:
                 figures[key] = float(found.group(1))
-    lost = {k: figures.get('published', 0.0) - figures.get(k, 0.0) for k in ('analysed', 'controlled', 'answered')}
+    sent = {'analysed': figures.get('published', 0.0), 'controlled': figures.get('controls', 0.0),
+            'answered': figures.get('controls', 0.0)}
+    lost = {k: sent[k] - figures.get(k, 0.0) for k in sent}
     return {'figures': figures, 'lost': lost, 'cpu': cpu, 'peak': peak, 'rss': rss}
 
 

@@ -231,7 +231,7 @@ def build_parser():
     bench.add_argument('--json', action='store_true', help='print the rows as one JSON object')
     bench.add_argument('--soak', type=float, metavar='SECONDS',
                        help='instead: the graph as three processes paced at 1 kHz for SECONDS (600 for ten '
-                            'minutes), with each process\'s memory growth')
+                            'minutes), with each process\'s memory growth; writes kdf-soak.csv and kdf-soak.png')
 
     node = commands.add_parser('node', help='start one node alone (as ros2 run would)',
                                description='Starts one node; ROS arguments (--ros-args -p NAME:=VALUE, '

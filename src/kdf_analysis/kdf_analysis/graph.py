@@ -96,9 +96,9 @@ def summarise(nodes, wall_time, interrupted):
         'real_time_factor': sim_time / wall_time if wall_time > 0 else math.nan,
         # Each topic's count where it is consumed (sent, for those without a consumer here);
         # for actuator_command the commands that answer a sample (not the watchdog's).
-        'messages': {'/clock': sim.published, 'joint_states': analysis.received,
+        'messages': {'/clock': sim.controls, 'joint_states': analysis.received,
                      'engine_state': control.received_inputs, 'drivetrain_torques': sim.published,
-                     'actuator_state': sim.published, 'actuator_command': sim.answered,
+                     'actuator_state': sim.controls, 'actuator_command': sim.answered,
                      'order_tracks': monitor.counts['order_tracks'], '/diagnostics': monitor.counts['/diagnostics']},
         'control_mode': control.params['mode'],
         'final_eccentricity': sim.eccentricity.position,

@@ -256,3 +256,20 @@ def order_cuts_plot(cuts, title, unit, path):
     figure.tight_layout()
     figure.savefig(path, dpi=110)
     plt.close(figure)
+
+
+def memory_plot(samples, names, title, path):
+    """Resident memory (MB) of each process over the run's wall time: ``samples`` are
+    (time s, {name: MB})."""
+    figure, axis = plt.subplots(figsize=(8, 4.5))
+    times = [t for t, _ in samples]
+    for name in names:
+        axis.plot(times, [rss[name] for _, rss in samples], label=name)
+    axis.set_title(title)
+    axis.set_xlabel('wall time (s)')
+    axis.set_ylabel('resident memory (MB)')
+    axis.legend()
+    axis.grid(True, alpha=0.3)
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    plt.close(figure)

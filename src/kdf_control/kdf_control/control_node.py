@@ -68,7 +68,8 @@ class ControlNode(Node):
         self.taken_over = False
         self.first_input_wall = None
         self.held_inputs = 0  # engine states not answered while waiting for the actuators' state
-        self.create_subscription(EngineState, 'engine_state', self._on_engine_state, 100)
+        # Deep enough for bursts at a 10 kHz sample rate (measured: a queue of 100 dropped 1 %).
+        self.create_subscription(EngineState, 'engine_state', self._on_engine_state, 1000)
         self.create_subscription(OrderTrack, 'order_tracks', self._on_order_track, 100)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog, clock=Clock(clock_type=ClockType.STEADY_TIME))
 

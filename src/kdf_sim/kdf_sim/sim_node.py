@@ -59,6 +59,9 @@ class SimNode(Node):
                                      Driveline(dyno_bandwidth=p['dyno_bandwidth']), p['load_side'])
         self.simulation.model.excitation_gain = p['engine_gain']
         self.period_ns = round(1e9 / p['publish_rate'])
+        # The controller needs the operating point at its own rate, not at a 10 kHz sample rate:
+        # these topics go out every control_every-th sample.
+        self.control_every = round(p['publish_rate'] / (p['control_rate'] or p['publish_rate']))
         self.substeps = max(1, math.ceil(self.period_ns * 1e-9 / p['step_size'] - 1e-9))
         self.duration = p['duration']
         self.real_time_factor = p['real_time_factor']
@@ -66,7 +69,8 @@ class SimNode(Node):
         self.wait_subscribers = int(p['wait_subscribers'])
         self.matched_at = None
         self.steps = 0
-        self.published = 0  # samples published (one per topic each)
+        self.published = 0  # samples published on joint_states and drivetrain_torques
+        self.controls = 0  # of them, with engine_state, actuator_state and /clock (control_rate)
         self.commands_received = 0
         # Wall time each sample went out, until the command answering it comes back: the loop's
         # latency sim -> controller -> sim, measured where it closes (bounded: see _on_command).
@@ -107,6 +111,8 @@ class SimNode(Node):
                                     'RK4 steps', 1e-7, 1e-2, True),
             'real_time_factor': (0.0, 'Sim seconds per wall second; 0 = as fast as possible', 0.0, 1000.0, False),
             'duration': (0.0, 'Sim time after which the node stops (s); 0 = run until stopped', 0.0, 1e6, True),
+            'control_rate': (0.0, 'Rate of engine_state, actuator_state and /clock (Hz of sim time; a divisor of '
+                                  'publish_rate); 0 = publish_rate', 0.0, 100000.0, True),
             'diagnostics_period': (1.0, 'Period of the status on /diagnostics (s of sim time)', 0.001, 3600.0, True),
             'wait_subscribers': (0.0, 'Start once joint_states and engine_state have this many subscribers each '
                                       '(and 0.5 s more: discovery runs both ways); 0 = at once', 0.0, 100.0, True),
@@ -148,6 +154,11 @@ class SimNode(Node):
                 descriptor(text, read_only=True, kind=DOUBLE_ARRAY)).value)
         if values['scenario_file']:
             values.update(scenario_from_config(load_config(values['scenario_file'])))
+        control_rate = values['control_rate'] or values['publish_rate']
+        every = values['publish_rate'] / control_rate
+        if control_rate > values['publish_rate'] or abs(every - round(every)) > 1e-9 * every:
+            raise InputError('control_rate', f'must divide publish_rate {values["publish_rate"]:g} Hz (every n-th '
+                                             f'sample), got {control_rate:g} Hz')
         if not len(values['torque.orders']) == len(values['torque.amplitudes']) == len(values['torque.phases']):
             raise InputError('torque', 'orders, amplitudes and phases need the same number of entries')
         return values
@@ -188,7 +199,7 @@ class SimNode(Node):
             self._report(OK, 'running')
             return
         if self.real_time_factor == 0.0:
-            due = 1
+            due = 1  # one sample per callback: in one process the graph stays in lockstep
         else:
             elapsed_sim = (time.monotonic() - self.pace_wall0) * self.real_time_factor
             due = min(MAX_STEPS_PER_CALLBACK,
@@ -210,12 +221,14 @@ class SimNode(Node):
 
     def _publish(self, t_ns):
         clock, joints, engine, torques, state = self._messages
+        control = self.steps % self.control_every == 0
         sec, nanosec = divmod(t_ns, 1_000_000_000)
         for msg in (joints, engine, torques, state):
             msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
         clock.clock.sec, clock.clock.nanosec = sec, nanosec
         s = self.simulation.sample()
-        self.clock_pub.publish(clock)
+        if control:
+            self.clock_pub.publish(clock)
         joints.name = list(s.joint_names)
         joints.position = list(s.joint_positions)
         joints.velocity = list(s.joint_velocities)
@@ -225,21 +238,24 @@ class SimNode(Node):
         torques.clutch_torque, torques.load_torque = s.clutch_torque, s.load_torque
         torques.rod_force, torques.torque_sensor_torque = s.rod_force, s.torque_sensor_torque
         self.torque_pub.publish(torques)
-        # The actuators' state before the engine state the controller answers: a controller
-        # that starts takes over from it.
-        self._fill_actuator_state(state)
-        self.actuator_pub.publish(state)
-        engine.crank_angle, engine.speed, engine.load = s.crank_angle, s.speed, s.load
-        engine.engine_torque, engine.mean_torque = s.engine_torque, s.mean_torque
-        self.engine_pub.publish(engine)
         now = time.perf_counter()
+        if control:
+            # The actuators' state before the engine state the controller answers: a controller
+            # that starts takes over from it.
+            self._fill_actuator_state(state)
+            self.actuator_pub.publish(state)
+            engine.crank_angle, engine.speed, engine.load = s.crank_angle, s.speed, s.load
+            engine.engine_torque, engine.mean_torque = s.engine_torque, s.mean_torque
+            self.engine_pub.publish(engine)
+            now = time.perf_counter()
+            self.sent[t_ns] = now
+            self.controls += 1
+            if len(self.sent) > LATENCY_WINDOW:
+                del self.sent[next(iter(self.sent))]  # never answered: no controller, or lost
         if not self.published:
             self.first_publish_wall = now
         self.last_publish_wall = now
         self.published += 1
-        self.sent[t_ns] = now
-        if len(self.sent) > LATENCY_WINDOW:
-            del self.sent[next(iter(self.sent))]  # never answered: no controller, or lost
 
     def _fill_actuator_state(self, state):
         e, b = self.eccentricity, self.phase
@@ -305,7 +321,8 @@ class SimNode(Node):
         if self.published > 1:
             pace = (f', stepping real-time factor '
                     f'{(self.published - 1) * self.period_ns * 1e-9 / (self.last_publish_wall - self.first_publish_wall):.3f}')
-        self.get_logger().info(f'{self.published} samples published, {self.commands_received} commands received '
+        self.get_logger().info(f'{self.published} samples published ({self.controls} with the operating point), '
+                               f'{self.commands_received} commands received '
                                f'({self.answered} answering a sample), {self.rejected_commands} rejected; '
                                f'{latency}{pace}')
 
