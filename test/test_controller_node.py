@@ -1,5 +1,6 @@
 """The controller node: lookup, shaping, the watchdog's fall-back to e = 0 and its
 resumption, parameter updates rejected with a reason."""
+import math
 import time
 
 import pytest
@@ -128,3 +129,18 @@ def test_without_a_state_of_the_actuators_the_controller_answers_at_once(rig):
     run(executor, engine, 0, 20, True)
     assert len(engine.commands) == 20 and control.held_inputs == 0
     assert engine.commands[0].eccentricity == 0.0
+
+
+@pytest.mark.parametrize('e, phase', [(math.nan, 0.0), (0.002, math.inf), (-0.001, 0.0), (3.0, 0.0), (0.002, 10.0)],
+                         ids=['e NaN', 'phase inf', 'e negative', 'e 3 (mm as m)', 'phase 10 rad'])
+def test_a_malformed_actuator_state_is_not_taken_over(e, phase, rig):
+    executor, control, engine = rig
+    actuators = engine.create_publisher(ActuatorState, 'actuator_state', 10)
+    assert spin_until(executor, lambda: control.count_publishers('actuator_state') == 1, timeout=5)
+    actuators.publish(ActuatorState(eccentricity=e, phase=phase))
+    assert spin_until(executor, lambda: any('actuator_state rejected' in s.message for d in engine.diagnostics
+                                            for s in d.status), timeout=5)
+    assert not control.taken_over and control.shaper.eccentricity == 0.0
+    actuators.publish(ActuatorState(eccentricity=0.001, phase=0.2))  # a valid one after it
+    assert spin_until(executor, lambda: control.taken_over, timeout=5)
+    assert control.shaper.eccentricity == pytest.approx(0.001)

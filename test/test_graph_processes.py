@@ -12,11 +12,17 @@ from rclpy.node import Node
 
 
 class Listener(Node):
-    def __init__(self, context):
+    def __init__(self, context, topics=tuple(TOPICS)):
         super().__init__('kdf_test_listener', context=context)
         self.messages = {topic: [] for topic in TOPICS}
-        for topic, kind in TOPICS.items():
-            self.create_subscription(kind, topic, lambda m, topic=topic: self.messages[topic].append(m), 1000)
+        for topic in topics:
+            self.create_subscription(TOPICS[topic], topic, lambda m, topic=topic: self.messages[topic].append(m), 10000)
+
+
+def stamp(msg, field='header'):
+    """Integer ns of a message's header stamp (or of its ``input_stamp``)."""
+    t = msg.input_stamp if field == 'input_stamp' else msg.header.stamp
+    return t.sec * 1_000_000_000 + t.nanosec
 
 
 def assert_clean_exit(result, name):
@@ -26,11 +32,11 @@ def assert_clean_exit(result, name):
 
 
 @contextlib.contextmanager
-def listening(context, processes):
+def listening(context, processes, topics=tuple(TOPICS)):
     """(executor, the listener's messages by topic) beside the ``processes`` (a dict, whose
     entries a test may replace); at the end each process is stopped and must exit cleanly."""
     executor = EventsExecutor(context=context)
-    listener = Listener(context)
+    listener = Listener(context, topics)
     executor.add_node(listener)
     try:
         yield executor, listener.messages
@@ -94,15 +100,12 @@ def test_a_sim_killed_and_restarted_the_controller_falls_back_and_resumes(ros_co
                               '-p', 'fixed.eccentricity:=0.0025'], ros_domain, tmp_path),
         'analysis': start_kdf(['node', 'analysis'], ros_domain, tmp_path),
         'sim': start_kdf(sim_args, ros_domain, tmp_path)}
-    with listening(ros_context, processes) as (executor, messages):
+    with listening(ros_context, processes, ('actuator_command', 'order_tracks')) as (executor, messages):
         commands, tracks = messages['actuator_command'], messages['order_tracks']
-
-        def stamp(msg):
-            return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         # Long enough that the new sim's first tracks come earlier in sim time than the last old one.
         assert spin_until(executor, lambda: commands and commands[-1].mode == ActuatorCommand.MODE_FIXED
                           and commands[-1].eccentricity == pytest.approx(0.0025) and tracks
-                          and stamp(tracks[-1]) > 3.0, timeout=60)
+                          and stamp(tracks[-1]) > 3e9, timeout=60)
         processes['sim'].send_signal(signal.SIGKILL)
         processes['sim'].wait(timeout=20)
         assert spin_until(executor, lambda: commands[-1].mode == ActuatorCommand.MODE_FALLBACK
@@ -115,10 +118,9 @@ def test_a_sim_killed_and_restarted_the_controller_falls_back_and_resumes(ros_co
         assert spin_until(executor, lambda: commands[-1].mode == ActuatorCommand.MODE_FIXED
                           and commands[-1].eccentricity == pytest.approx(0.0025), timeout=60)
         answered = [c for c in commands[restarted_at:] if c.mode == ActuatorCommand.MODE_FIXED]
-        assert answered and answered[0].input_stamp.sec * 1e9 + answered[0].input_stamp.nanosec < last_stamp * 1e9
-        assert spin_until(executor, lambda: len(tracks) > tracks_before + 2, timeout=30)
-        restarted = tracks[tracks_before:]
-        assert stamp(restarted[0]) < last_stamp
+        assert answered and stamp(answered[0], 'input_stamp') < last_stamp
+        # The analysis follows the new sim back in time (its tracks start near 0 s again).
+        assert spin_until(executor, lambda: sum(stamp(t) < 3e9 for t in tracks[tracks_before:]) > 2, timeout=30)
 
 
 @pytest.mark.parametrize('name', ['control', 'analysis'])
@@ -130,35 +132,41 @@ def test_a_node_killed_and_restarted_the_others_keep_running(name, ros_context, 
             'control': ['node', 'control', '--ros-args', '-p', 'mode:=fixed', '-p', 'fixed.eccentricity:=0.0025'],
             'analysis': ['node', 'analysis']}
     processes = {key: start_kdf(value, ros_domain, tmp_path) for key, value in args.items()}
-    with listening(ros_context, processes) as (executor, messages):
+    # Not the 1 kHz joint states, torques and clock: a listener spinning once per message lags
+    # behind those (measured: by seconds, on 2 cores beside the graph).
+    with listening(ros_context, processes, ('actuator_command', 'actuator_state', 'order_tracks')) as (
+            executor, messages):
         commands, tracks, states = messages['actuator_command'], messages['order_tracks'], messages['actuator_state']
-        assert spin_until(executor, lambda: states and states[-1].eccentricity == pytest.approx(0.0025, rel=1e-3)
-                          and len(tracks) > 2, timeout=60)
+        assert spin_until(executor, lambda: commands and states
+                          and states[-1].eccentricity == pytest.approx(0.0025, rel=1e-3) and len(tracks) > 2, timeout=60)
         processes[name].send_signal(signal.SIGKILL)
         processes[name].wait(timeout=20)
-        # Count from a moment after the kill: what was in flight has arrived.
-        spin_until(executor, lambda: False, timeout=0.5)
-        counts = {topic: len(m) for topic, m in messages.items()}
-        spin_until(executor, lambda: False, timeout=2.0)
+        # Judged by sim-time stamps, not by counts: this listener may lag the graph by a while.
+        spin_until(executor, lambda: False, timeout=2.5)
         assert all(p.poll() is None for key, p in processes.items() if key != name)
-        # About 2000 samples in 2 s at 1 kHz paced; the sim runs on regardless.
-        assert len(messages['joint_states']) - counts['joint_states'] > 1000
+        last_sample = stamp(states[-1])
         if name == 'control':
-            assert len(commands) == counts['actuator_command']
-            held = states[counts['actuator_state']:]
+            last_answered = max(stamp(c, 'input_stamp') for c in commands)
+            # The sim ran on (about 2.5 s at 1x) and nothing answered it; its actuators held.
+            assert last_sample - last_answered > 1.5e9
+            held = [s for s in states if stamp(s) > last_answered + 1e8]
             assert held and all(s.eccentricity == pytest.approx(0.0025, rel=1e-3) for s in held)
         else:
-            assert len(tracks) == counts['order_tracks']
-            fresh = commands[counts['actuator_command']:]
+            last_track = stamp(tracks[-1])
+            assert last_sample - last_track > 1.5e9
+            fresh = [c for c in commands if stamp(c, 'input_stamp') > last_track + 1e8]
             assert len(fresh) > 1000 and all(c.mode == ActuatorCommand.MODE_FIXED for c in fresh)
         processes[name] = start_kdf(args[name], ros_domain, tmp_path)
         if name == 'control':
-            restarted = len(states)
-            assert spin_until(executor, lambda: len(commands) > counts['actuator_command'] + 500
+            def answered_after():
+                return [c for c in commands[-1000:] if stamp(c, 'input_stamp') > last_sample]
+            assert spin_until(executor, lambda: len(answered_after()) > 500
                               and commands[-1].mode == ActuatorCommand.MODE_FIXED, timeout=60)
             # It took over from where the actuators stood: no dip of the eccentricity (from
             # e = 0 it would take 0.25 s at the rate limit to come back).
-            assert min(s.eccentricity for s in states[restarted:]) > 0.0024
+            assert min(s.eccentricity for s in states if stamp(s) > last_sample) > 0.0024
             assert commands[-1].eccentricity == pytest.approx(0.0025)
         else:
-            assert spin_until(executor, lambda: len(tracks) > counts['order_tracks'] + 2, timeout=60)
+            # A restarted process can take long to be discovered (measured: 0.1-3.7 s, once over 60 s).
+            assert spin_until(executor, lambda: sum(stamp(t) > last_sample for t in tracks[-10:]) > 2, timeout=120), \
+                f'{len(tracks)} tracks, the last at {stamp(tracks[-1]) * 1e-9:.3f} s, samples at {stamp(states[-1]) * 1e-9:.3f} s'

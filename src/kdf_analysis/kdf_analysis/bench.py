@@ -199,36 +199,41 @@ def bench_graph(quick):
     import sys
     rows = []
     seconds = 2.0 if quick else 5.0
-    for pace in (0.0, 1.0):
+    # (sample rate, pace, control_rate): 1 kHz both ways; 10 kHz unpaced with the operating
+    # point at 1 kHz (every topic at 10 kHz: the three-process rows).
+    runs = ((1000, 0.0, 0), (1000, 1.0, 0)) + (() if quick else ((10000, 0.0, 1000),))
+    for rate, pace, control_rate in runs:
+        duration = seconds if rate == 1000 else 1.0
         # A process of its own: rclpy is initialised once per run.
         script = ('import json; from kdf_analysis.bench import graph_run; '
-                  f'print(json.dumps(graph_run({seconds}, {pace})))')
+                  f'print(json.dumps(graph_run({duration}, {pace}, {rate}, {control_rate})))')
         out = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True, check=True,
                              env=dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                                       ROS_DOMAIN_ID=os.environ.get('KDF_BENCH_DOMAIN', '97')))
         summary = json.loads(out.stdout.strip().splitlines()[-1])
-        label = 'unpaced' if pace == 0 else 'paced 1x'
-        expected = summary['messages']['/clock']  # samples sent (all with the operating point at 1 kHz)
-        lost = max(expected - summary['messages'][t] for t in ('joint_states', 'engine_state', 'actuator_command'))
+        label = (f'graph {rate // 1000} kHz' + (f', operating point at {control_rate // 1000} kHz' if control_rate
+                                                 else '') + f' one process {"paced 1x" if pace else "unpaced"}')
+        sent = {'joint_states': summary['messages']['drivetrain_torques'], 'engine_state': summary['messages']['/clock'],
+                'actuator_command': summary['messages']['/clock']}
+        lost = max(sent[t] - summary['messages'][t] for t in sent)
         latency = summary['latency_s']
-        rows += [{'name': f'graph 1 kHz one process {label}: real-time factor', 'figure':
-                  summary['stepping_real_time_factor'],
-                  'unit': 'sim s / wall s', 'target': '-' if pace == 0 else '>= 1'},
-                 {'name': f'graph 1 kHz one process {label}: messages lost (worst topic)', 'figure': lost,
-                  'unit': f'of {expected}', 'target': '0'},
-                 {'name': f'graph 1 kHz one process {label}: loop latency median', 'figure': latency['median'] * 1e3,
-                  'unit': 'ms', 'target': '< 5' if pace else '-'},
-                 {'name': f'graph 1 kHz one process {label}: loop latency p99', 'figure': latency['p99'] * 1e3,
-                  'unit': 'ms', 'target': '< 5' if pace else '-'}]
+        target = '< 5' if pace and rate == 1000 else '-'
+        rows += [{'name': f'{label}: real-time factor', 'figure': summary['stepping_real_time_factor'],
+                  'unit': 'sim s / wall s', 'target': '>= 1' if pace else '-'},
+                 {'name': f'{label}: messages lost (worst topic)', 'figure': lost,
+                  'unit': f'of {sent["joint_states"]} / {sent["engine_state"]}', 'target': '0' if rate == 1000 else '-'},
+                 {'name': f'{label}: loop latency median', 'figure': latency['median'] * 1e3, 'unit': 'ms',
+                  'target': target},
+                 {'name': f'{label}: loop latency p99', 'figure': latency['p99'] * 1e3, 'unit': 'ms', 'target': target}]
     return rows
 
 
-def graph_run(seconds, pace):
+def graph_run(seconds, pace, rate=1000, control_rate=0):
     """One run of the in-process graph (controller in its default mode, off: it answers every
     sample all the same) for ``bench_graph``."""
     from kdf_analysis import graph
     defaults = {'profile.time': [0.0], 'profile.speed_rpm': [2000.0], 'profile.load': [1.0], 'duration': seconds,
-                'real_time_factor': pace}
+                'real_time_factor': pace, 'publish_rate': float(rate), 'control_rate': float(control_rate)}
     _, summary = graph.run(['kdf-bench'], defaults, progress=False)
     return {k: summary[k] for k in ('stepping_real_time_factor', 'messages', 'latency_s')}
 
@@ -249,8 +254,10 @@ def bench_graph_processes(quick):
     rows = []
     seconds = 2.0 if quick else 5.0
     # (sample rate, pace, control_rate): at 10 kHz with every topic at the sample rate, and with
-    # the operating point (engine_state, actuator_state, /clock) at 1 kHz.
-    runs = ((1000, 1.0, 0),) if quick else ((1000, 0.0, 0), (1000, 1.0, 0), (10000, 0.0, 0), (10000, 0.0, 1000))
+    # the operating point (engine_state, actuator_state, /clock) at 1 kHz, unpaced and paced
+    # (where the sim cannot keep the pace, the factor it reaches).
+    runs = ((1000, 1.0, 0),) if quick else ((1000, 0.0, 0), (1000, 1.0, 0), (10000, 0.0, 0), (10000, 0.0, 1000),
+                                           (10000, 1.0, 1000))
     for rate, pace, control_rate in runs:
         duration = seconds if rate == 1000 else max(1.0, seconds / 2.5)
         run = graph_processes(rate, pace, duration, control_rate=control_rate)

@@ -25,7 +25,7 @@ from .trim import Trim
 MODES = {'off': ActuatorCommand.MODE_OFF, 'fixed': ActuatorCommand.MODE_FIXED,
          'lookup': ActuatorCommand.MODE_LOOKUP}
 WATCHDOG_PERIOD = 0.01  # s of wall time between watchdog checks
-TAKEOVER_WAIT = 0.5  # s of wall time the first command waits at most for the actuators' state
+TAKEOVER_WAIT = 2.0  # s of wall time the first command waits at most for the actuators' state
 WALL_GRACE = 2 * WATCHDOG_PERIOD  # s of wall time without input before sim-time staleness counts
 SHAPER_PARAMETERS = {'limits.eccentricity_max': 'eccentricity_max', 'limits.eccentricity_rate': 'eccentricity_rate',
                      'limits.phase_rate': 'phase_rate', 'dead_band.eccentricity': 'dead_band_eccentricity',
@@ -215,7 +215,12 @@ class ControlNode(Node):
             self._report(OK, f'mode {mode}', msg.header.stamp)
 
     def _on_actuator_state(self, msg):
-        if self.taken_over or not (math.isfinite(msg.eccentricity) and math.isfinite(msg.phase)):
+        if self.taken_over:
+            return
+        e, phase = msg.eccentricity, msg.phase
+        if not (math.isfinite(e) and math.isfinite(phase) and 0.0 <= e <= 1.0 and abs(phase) <= math.pi + 1e-9):
+            self._report(WARN, f'actuator_state rejected: eccentricity {e!r} m must be in [0, 1] and phase {phase!r} '
+                               f'rad in [-pi, pi]; not taken over', msg.header.stamp)
             return
         if not self.commands_published:
             self.shaper.take_over(msg.eccentricity, msg.phase)

@@ -68,28 +68,48 @@ DOUBLE_ARRAY = ParameterType.PARAMETER_DOUBLE_ARRAY
 DRAIN_TIME = 0.3  # s of wall time for messages in flight after the end
 
 
-SLICE = 0.02  # s of wall time the executor runs callbacks before the loop looks at its flags
+SLICE = 0.02  # s of wall time between the loop's looks at its flags (stop, done, progress)
+LONG_SPIN = 3600.0  # s: one executor call spins this long at most; a longer run makes another
 
 
-class Slicer:
-    """Runs an events executor in slices of SLICE s of wall time. Inside a slice the executor
-    dispatches in its own loop: one spin_once per message costs a return to Python each
-    (measured: a 10 kHz stream lost a tenth of its messages that way). A slice ends when a
-    steady-clock timer completes its future (the executor's own timeout is not kept while
-    work keeps arriving: measured, a paced sim never returned) or when ``end()`` is called."""
+class Loop:
+    """Runs an events executor until ``done(nodes)`` holds, then DRAIN_TIME more for the
+    messages in flight, or until ``stop()``; ``tick(nodes)`` every SLICE. It is one
+    spin_until_future_complete whose future a steady-clock timer completes: inside it the
+    executor dispatches in its own loop (one spin_once per message costs a return to Python
+    each: a 10 kHz stream lost a tenth of its messages that way), and one call per slice
+    leaked memory (measured: 0.4 MB a minute, in every process of the graph)."""
 
-    def __init__(self, executor, node):
-        self.executor = executor
-        self.future = Future()
-        self.timer = node.create_timer(SLICE, self.end, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    def __init__(self, executor, node, done=None, tick=None):
+        self.executor, self.done, self.tick = executor, done, tick
+        self.finished = Future()
+        self.stopped = False
+        self.drain_until = None
+        self.nodes = None
+        node.create_timer(SLICE, self._on_slice, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
-    def end(self):
-        if not self.future.done():
-            self.future.set_result(None)
+    def stop(self):
+        self.stopped = True
 
-    def run(self):
-        self.future = Future()
-        self.executor.spin_until_future_complete(self.future, timeout_sec=10 * SLICE)
+    def _on_slice(self):
+        if self.finished.done():
+            return
+        if self.stopped:
+            self.finished.set_result(None)
+        elif self.drain_until is None:
+            if self.tick is not None:
+                self.tick(self.nodes)
+            if self.done is not None and self.done(self.nodes):
+                self.drain_until = time.monotonic() + DRAIN_TIME
+        elif time.monotonic() >= self.drain_until:
+            self.finished.set_result(None)
+
+    def run(self, nodes):
+        self.nodes = nodes
+        # The timeout is not kept while work keeps arriving (measured: a paced sim never
+        # returned), and without one the call spun a core and never returned: the timer ends it.
+        while rclpy.ok() and not self.finished.done():
+            self.executor.spin_until_future_complete(self.finished, timeout_sec=LONG_SPIN)
 
 
 def check_overrides(nodes):
@@ -110,19 +130,19 @@ def spin(nodes_factory, args=None, done=None, tick=None, finish=None):
     them in one executor until ``done(nodes)`` is true or the process is interrupted
     (Ctrl-C, SIGTERM), lets messages in flight arrive, and shuts down cleanly.
 
-    ``tick(nodes)`` runs after every executor turn (progress), ``finish(nodes,
+    ``tick(nodes)`` runs every SLICE of wall time (progress), ``finish(nodes,
     interrupted)`` once before the nodes are destroyed; its result is returned with the
     exit code: (0 or 2, result). 2 means a node refused its parameters; the reason
     goes to stderr in one line."""
     # Ctrl-C and SIGTERM only raise a flag that the loop reads between callbacks: rclpy's
     # own handlers would shut the context down under a callback that is publishing.
+    loop = []
     stop = []
-    slicer = []
 
     def on_signal(*_):
         stop.append(True)
-        if slicer:
-            slicer[0].end()
+        if loop:
+            loop[0].stop()
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     # The events executor turns a lockstep graph over about five times faster than the
@@ -135,14 +155,10 @@ def spin(nodes_factory, args=None, done=None, tick=None, finish=None):
         check_overrides(nodes)
         for node in nodes:
             executor.add_node(node)
-        slicer.append(Slicer(executor, nodes[0]))
-        while rclpy.ok() and not stop and not (done is not None and done(nodes)):
-            slicer[0].run()
-            if tick is not None:
-                tick(nodes)
-        drain_until = time.monotonic() + DRAIN_TIME
-        while rclpy.ok() and not stop and time.monotonic() < drain_until:
-            slicer[0].run()
+        loop.append(Loop(executor, nodes[0], done, tick))
+        if stop:
+            loop[0].stop()  # a signal while the nodes were built
+        loop[0].run(nodes)
         interrupted = bool(stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         interrupted = True

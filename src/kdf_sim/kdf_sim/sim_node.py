@@ -309,7 +309,7 @@ class SimNode(Node):
         of samples if they are still kept."""
         n, ring = self.answered, self._latency_ring
         if n <= LATENCY_SAMPLES:
-            return ring[min(int(skip_s * 1e9 / self.period_ns), n):n]
+            return ring[min(int(skip_s * 1e9 / (self.period_ns * self.control_every)), n):n]
         start = n % LATENCY_SAMPLES
         return np.concatenate((ring[start:], ring[:start]))
 
