@@ -243,6 +243,7 @@ LOG_FIGURES = {
     'answered': r'\((\d+) answering a sample\)',
     'median': r'latency median ([\d.]+) ms', 'p99': r'p99 ([\d.]+) ms', 'pace': r'real-time factor ([\d.]+)',
     'analysed': r'(\d+) samples received', 'controlled': r'(\d+) engine_state received',
+    'held': r'(\d+) held for the actuators',
 }
 
 
@@ -303,7 +304,8 @@ def graph_rows(label, run, lost_target, pace_target):
              'unit': 'sim s / wall s', 'target': pace_target},
             {'name': f'{label}: messages lost (worst topic)', 'figure': max(lost.values()),
              'unit': f'of {figures["published"]:.0f} / {figures["controls"]:.0f} ({lost["analysed"]:.0f} / '
-                     f'{lost["controlled"]:.0f} / {lost["answered"]:.0f})', 'target': lost_target},
+                     f'{lost["controlled"]:.0f} / {lost["answered"]:.0f}; {figures.get("held", 0.0):.0f} held)',
+             'target': lost_target},
             {'name': f'{label}: loop latency median / p99', 'figure': figures.get('p99', math.nan),
              'unit': f'ms p99 (median {figures.get("median", math.nan):.2f})', 'target': '-'},
             {'name': f'{label}: CPU s sim / control / analysis', 'figure': cpu['sim'],
@@ -356,8 +358,10 @@ def graph_processes(rate, pace, duration, progress=None, control_rate=0):
             found = re.search(pattern, text)
             if found:
                 figures[key] = float(found.group(1))
+    # The engine states a starting controller holds while it waits for the actuators' state
+    # are not answered on purpose: not lost.
     sent = {'analysed': figures.get('published', 0.0), 'controlled': figures.get('controls', 0.0),
-            'answered': figures.get('controls', 0.0)}
+            'answered': figures.get('controls', 0.0) - figures.get('held', 0.0)}
     lost = {k: sent[k] - figures.get(k, 0.0) for k in sent}
     return {'figures': figures, 'lost': lost, 'cpu': cpu, 'peak': peak, 'rss': rss}
 

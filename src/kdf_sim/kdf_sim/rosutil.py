@@ -77,8 +77,8 @@ class Loop:
     messages in flight, or until ``stop()``; ``tick(nodes)`` every SLICE. It is one
     spin_until_future_complete whose future a steady-clock timer completes: inside it the
     executor dispatches in its own loop (one spin_once per message costs a return to Python
-    each: a 10 kHz stream lost a tenth of its messages that way), and one call per slice
-    leaked memory (measured: 0.4 MB a minute, in every process of the graph)."""
+    each: a 10 kHz stream lost a tenth of its messages that way), and one call per 20 ms
+    leaked memory (measured: 0.09 MB a minute in each process of the graph, 0.4 MB idle)."""
 
     def __init__(self, executor, node, done=None, tick=None):
         self.executor, self.done, self.tick = executor, done, tick
