@@ -1,7 +1,6 @@
 """``kdf rig``, ``kdf estimate`` and ``kdf validate-rig``: the rig model, its recordings, the
 fit of its parameters to a recording and the paper's Fig. 9 (pure; no rclpy)."""
 import json
-import math
 import signal
 import time
 from dataclasses import fields
