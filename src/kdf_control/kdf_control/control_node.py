@@ -223,8 +223,8 @@ class ControlNode(Node):
                                f'rad in [-pi, pi]; not taken over', msg.header.stamp)
             return
         if not self.commands_published:
-            self.shaper.take_over(msg.eccentricity, msg.phase)
-            self.get_logger().info(f'took over the actuators at e = {msg.eccentricity:g} m, phase {msg.phase:g} rad '
+            self.shaper.take_over(e, phase)
+            self.get_logger().info(f'took over the actuators at e = {e:g} m, phase {phase:g} rad '
                                    f'({self.held_inputs} engine states held for it)')
         self.taken_over = True
 

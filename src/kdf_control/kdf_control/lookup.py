@@ -7,8 +7,8 @@ its edges. Tables come from the YAML file of ``kdf table`` or from flat ROS para
 import math
 
 import numpy as np
-import yaml
 
+from kdf_sim.config import load_config
 from kdf_sim.designs import Design
 from kdf_sim.mechanism import Geometry, Masses
 from kdf_sim.validation import InputError, finite
@@ -23,14 +23,8 @@ TABLE_KEYS = REQUIRED_KEYS + ('format', 'engine', 'phase_period', 'geometry', 'm
 def read_table_file(path):
     """The mapping in a table file, with every required key and no unknown one (a misspelt key
     would otherwise be ignored)."""
-    try:
-        with open(path, encoding='utf-8') as stream:
-            data = yaml.safe_load(stream)
-    except OSError as error:
-        raise InputError('table', f'cannot read {path}: {error.strerror}') from None
-    except yaml.YAMLError:
-        raise InputError('table', f'{path} is not valid YAML') from None
-    if not isinstance(data, dict):
+    data = load_config(path, 'table', 'a lookup table')
+    if not data:
         raise InputError('table', f'{path} does not hold a lookup table')
     for key in data:
         if key not in TABLE_KEYS:

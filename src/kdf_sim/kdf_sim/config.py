@@ -4,22 +4,22 @@ import yaml
 from .validation import InputError
 
 
-def load_config(path):
-    """The mapping in the YAML file at ``path``; InputError if it cannot be read or is
-    not a mapping."""
+def load_config(path, field='--config', what='a mapping of sections'):
+    """The mapping in the YAML file at ``path`` (empty for an empty file); InputError naming
+    ``field`` if it cannot be read or is not a mapping (``what`` it must hold)."""
     try:
         with open(path, encoding='utf-8') as stream:
             data = yaml.safe_load(stream)
     except OSError as error:
-        raise InputError('--config', f'cannot read {path}: {error.strerror}') from None
+        raise InputError(field, f'cannot read {path}: {error.strerror}') from None
     except yaml.YAMLError as error:
         mark = getattr(error, 'problem_mark', None)
         where = f' at line {mark.line + 1}' if mark is not None else ''
-        raise InputError('--config', f'{path} is not valid YAML{where}') from None
+        raise InputError(field, f'{path} is not valid YAML{where}') from None
     if data is None:
         return {}
     if not isinstance(data, dict):
-        raise InputError('--config', f'{path} must hold a mapping of sections, got {type(data).__name__}')
+        raise InputError(field, f'{path} must hold {what}, got {type(data).__name__}')
     return data
 
 

@@ -74,27 +74,23 @@ LONG_SPIN = 3600.0  # s: one executor call spins this long at most; a longer run
 
 class Loop:
     """Runs an events executor until ``done(nodes)`` holds, then DRAIN_TIME more for the
-    messages in flight, or until ``stop()``; ``tick(nodes)`` every SLICE. It is one
+    messages in flight, or until ``stopped()``; ``tick(nodes)`` every SLICE. It is one
     spin_until_future_complete whose future a steady-clock timer completes: inside it the
     executor dispatches in its own loop (one spin_once per message costs a return to Python
     each: a 10 kHz stream lost a tenth of its messages that way), and one call per 20 ms
     leaked memory (measured: 0.09 MB a minute in each process of the graph, 0.4 MB idle)."""
 
-    def __init__(self, executor, node, done=None, tick=None):
-        self.executor, self.done, self.tick = executor, done, tick
+    def __init__(self, executor, node, stopped, done=None, tick=None):
+        self.executor, self.stopped, self.done, self.tick = executor, stopped, done, tick
         self.finished = Future()
-        self.stopped = False
         self.drain_until = None
         self.nodes = None
         node.create_timer(SLICE, self._on_slice, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
-    def stop(self):
-        self.stopped = True
-
     def _on_slice(self):
         if self.finished.done():
             return
-        if self.stopped:
+        if self.stopped():
             self.finished.set_result(None)
         elif self.drain_until is None:
             if self.tick is not None:
@@ -136,13 +132,10 @@ def spin(nodes_factory, args=None, done=None, tick=None, finish=None):
     goes to stderr in one line."""
     # Ctrl-C and SIGTERM only raise a flag that the loop reads between callbacks: rclpy's
     # own handlers would shut the context down under a callback that is publishing.
-    loop = []
     stop = []
 
     def on_signal(*_):
         stop.append(True)
-        if loop:
-            loop[0].stop()
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     # The events executor turns a lockstep graph over about five times faster than the
@@ -155,10 +148,7 @@ def spin(nodes_factory, args=None, done=None, tick=None, finish=None):
         check_overrides(nodes)
         for node in nodes:
             executor.add_node(node)
-        loop.append(Loop(executor, nodes[0], done, tick))
-        if stop:
-            loop[0].stop()  # a signal while the nodes were built
-        loop[0].run(nodes)
+        Loop(executor, nodes[0], lambda: bool(stop), done, tick).run(nodes)
         interrupted = bool(stop)
     except (KeyboardInterrupt, ExternalShutdownException):
         interrupted = True

@@ -37,6 +37,17 @@ MAX_STEPS_PER_CALLBACK = 200  # publish periods per timer callback when paced an
 LATENCY_WINDOW = 10_000      # samples awaiting their command at most
 LATENCY_SAMPLES = 100_000    # latencies kept: the last 100 s at 1 kHz (0.8 MB)
 
+def control_every(publish_rate, control_rate):
+    """n: the operating point goes out with every n-th sample. The controller needs it at its
+    own rate, not at a 10 kHz sample rate; ``control_rate`` 0 means with every sample."""
+    control_rate = control_rate or publish_rate
+    every = publish_rate / control_rate
+    if control_rate > publish_rate or abs(every - round(every)) > 1e-9 * every:
+        raise InputError('control_rate', f'must divide publish_rate {publish_rate:g} Hz (every n-th sample), '
+                                         f'got {control_rate:g} Hz')
+    return round(every)
+
+
 class SimNode(Node):
     def __init__(self, defaults=None, **kwargs):
         """``defaults`` replaces the built-in default of any parameter (by name); values
@@ -44,6 +55,7 @@ class SimNode(Node):
         super().__init__('kdf_sim', **kwargs)
         self.finished = False
         p = self._declare_parameters(defaults or {})
+        self.control_every = control_every(p['publish_rate'], p['control_rate'])
         if p['engine'] == 'harmonic':
             engine = HarmonicTorque(p['torque.mean'], list(zip(p['torque.orders'], p['torque.amplitudes'],
                                                                 p['torque.phases'])))
@@ -59,9 +71,6 @@ class SimNode(Node):
                                      Driveline(dyno_bandwidth=p['dyno_bandwidth']), p['load_side'])
         self.simulation.model.excitation_gain = p['engine_gain']
         self.period_ns = round(1e9 / p['publish_rate'])
-        # The controller needs the operating point at its own rate, not at a 10 kHz sample rate:
-        # these topics go out every control_every-th sample.
-        self.control_every = round(p['publish_rate'] / (p['control_rate'] or p['publish_rate']))
         self.substeps = max(1, math.ceil(self.period_ns * 1e-9 / p['step_size'] - 1e-9))
         self.duration = p['duration']
         self.real_time_factor = p['real_time_factor']
@@ -70,7 +79,6 @@ class SimNode(Node):
         self.matched_at = None
         self.steps = 0
         self.published = 0  # samples published on joint_states and drivetrain_torques
-        self.controls = 0  # of them, with engine_state, actuator_state and /clock (control_rate)
         self.commands_received = 0
         # Wall time each sample went out, until the command answering it comes back: the loop's
         # latency sim -> controller -> sim, measured where it closes (bounded: see _on_command).
@@ -154,11 +162,6 @@ class SimNode(Node):
                 descriptor(text, read_only=True, kind=DOUBLE_ARRAY)).value)
         if values['scenario_file']:
             values.update(scenario_from_config(load_config(values['scenario_file'])))
-        control_rate = values['control_rate'] or values['publish_rate']
-        every = values['publish_rate'] / control_rate
-        if control_rate > values['publish_rate'] or abs(every - round(every)) > 1e-9 * every:
-            raise InputError('control_rate', f'must divide publish_rate {values["publish_rate"]:g} Hz (every n-th '
-                                             f'sample), got {control_rate:g} Hz')
         if not len(values['torque.orders']) == len(values['torque.amplitudes']) == len(values['torque.phases']):
             raise InputError('torque', 'orders, amplitudes and phases need the same number of entries')
         return values
@@ -238,7 +241,6 @@ class SimNode(Node):
         torques.clutch_torque, torques.load_torque = s.clutch_torque, s.load_torque
         torques.rod_force, torques.torque_sensor_torque = s.rod_force, s.torque_sensor_torque
         self.torque_pub.publish(torques)
-        now = time.perf_counter()
         if control:
             # The actuators' state before the engine state the controller answers: a controller
             # that starts takes over from it.
@@ -247,9 +249,9 @@ class SimNode(Node):
             engine.crank_angle, engine.speed, engine.load = s.crank_angle, s.speed, s.load
             engine.engine_torque, engine.mean_torque = s.engine_torque, s.mean_torque
             self.engine_pub.publish(engine)
-            now = time.perf_counter()
+        now = time.perf_counter()
+        if control:
             self.sent[t_ns] = now
-            self.controls += 1
             if len(self.sent) > LATENCY_WINDOW:
                 del self.sent[next(iter(self.sent))]  # never answered: no controller, or lost
         if not self.published:
@@ -303,6 +305,12 @@ class SimNode(Node):
                 'publish_rate_hz': f'{1e9 / self.period_ns:g}', 'substeps': self.substeps,
                 'real_time_factor': self.real_time_factor},
             stamp=time_msg(self.steps * self.period_ns)))
+
+    @property
+    def controls(self):
+        """Samples published with the operating point (engine_state, actuator_state, /clock):
+        those of sample index 0, n, 2n ... with n = control_every."""
+        return -(-self.published // self.control_every)
 
     def latencies(self, skip_s=0.5):
         """The loop latencies kept (s), oldest first, without those of the first ``skip_s`` s
