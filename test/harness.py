@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-KDF = [sys.executable, '-m', 'kdf_analysis.cli']
+KDF = [sys.executable, '-m', 'kdf_analysis.app.main']
 
 
 @contextlib.contextmanager

@@ -1,8 +1,9 @@
 import math
 
 import pytest
-from kdf_sim.actuator import Actuator
-from kdf_sim.validation import InputError
+
+from kdf_sim.common.validation import InputError
+from kdf_sim.models.actuator import Actuator
 
 
 def test_first_order_response_matches_exponential():

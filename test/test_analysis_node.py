@@ -5,13 +5,14 @@ import math
 import numpy as np
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from harness import executor_with, spin_until
-from kdf_analysis.analysis_node import AnalysisNode
-from kdf_msgs.msg import OrderTrack
-from kdf_sim.rosutil import time_msg
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
+
+from harness import executor_with, spin_until
+from kdf_analysis.nodes.analysis_node import AnalysisNode
+from kdf_msgs.msg import OrderTrack
+from kdf_sim.ros.messages import time_msg
 
 
 @pytest.fixture

@@ -5,9 +5,10 @@ with a topic that holds no messages."""
 import shutil
 
 import pytest
-from harness import run_kdf, write_bag
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from harness import run_kdf, write_bag
 
 COMMANDS = {
     'orders': ['orders', '{bag}', '--no-progress', '--out', '{tmp}/o'],

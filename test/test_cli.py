@@ -2,6 +2,7 @@
 import json
 
 import pytest
+
 from harness import run_kdf
 
 

@@ -8,11 +8,12 @@ import re
 import numpy as np
 import pytest
 import yaml
+
 from harness import run_kdf
-from kdf_analysis import cli
-from kdf_control.lookup import Lookup
-from kdf_control.table import build_table, write_table
-from kdf_sim.designs import I3_DESIGN
+from kdf_analysis.app import main as cli
+from kdf_control.scheduling.lookup import Lookup
+from kdf_control.scheduling.table import build_table, write_table
+from kdf_sim.models.designs import I3_DESIGN
 
 RUN = {'run': {'profile': {'time': [0.0, 1.0], 'speed_rpm': [1500.0, 2000.0], 'load': [1.0, 1.0]},
                'duration': 1.0}}
@@ -161,7 +162,7 @@ def test_the_base_of_each_case_is_accepted(kind, base, tmp_path, capsys):
 
 
 def test_the_run_base_is_accepted():
-    from kdf_sim.profile import scenario_from_config
+    from kdf_sim.models.profile import scenario_from_config
     assert scenario_from_config(RUN)['duration'] == 1.0
 
 

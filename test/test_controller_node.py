@@ -5,14 +5,15 @@ import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from harness import executor_with, spin_until
-from kdf_control.control_node import ControlNode
-from kdf_msgs.msg import ActuatorCommand, ActuatorState, EngineState
-from kdf_sim.profile import RPM
-from kdf_sim.rosutil import stamp_ns, time_msg
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
+
+from harness import executor_with, spin_until
+from kdf_control.nodes.control_node import ControlNode
+from kdf_msgs.msg import ActuatorCommand, ActuatorState, EngineState
+from kdf_sim.common.units import RPM
+from kdf_sim.ros.messages import stamp_ns, time_msg
 
 TIMEOUT, RATE, E0 = 0.05, 0.02, 0.003
 

@@ -2,14 +2,20 @@
 
 import numpy as np
 import pytest
-from kdf_control.synthesis import engine_demand, period_angles, synthesise
-from kdf_sim.designs import I3_DESIGN
-from kdf_sim.drivetrain import DEVICES, Driveline, build_crankshaft_chain, build_drivetrain
-from kdf_sim.engine import harmonic_analysis
-from kdf_sim.engines import builtin_engine
-from kdf_sim.mechanism import dynamics
-from kdf_sim.profile import RPM
-from kdf_sim.steady import steady_state
+
+from kdf_control.scheduling.synthesis import engine_demand, period_angles, synthesise
+from kdf_sim.common.units import RPM
+from kdf_sim.dynamics.drivetrain import (
+    DEVICES,
+    Driveline,
+    build_crankshaft_chain,
+    build_drivetrain,
+)
+from kdf_sim.dynamics.steady import steady_state
+from kdf_sim.models.designs import I3_DESIGN
+from kdf_sim.models.engine import harmonic_analysis
+from kdf_sim.models.engines import builtin_engine
+from kdf_sim.models.mechanism import dynamics
 
 ENGINE = builtin_engine('i3_1l0_turbo')
 
@@ -88,7 +94,7 @@ def test_kdf_with_synthesised_settings_cancels_the_main_order(speed_rpm, load):
 def test_centrifugal_pendulum_oscillates_at_its_tuning_order():
     # On a rotor spinning at Omega, a pendulum of length r pivoted at R swings at
     # sqrt(R / r) Omega for small amplitudes (Thomson: centrifugal field instead of gravity).
-    from kdf_sim.assembly import Assembly
+    from kdf_sim.dynamics.assembly import Assembly
     a = Assembly()
     rotor = a.node('rotor', 1e6)
     pendulum = a.pendulum('p', rotor, 0.25, 0.09, 0.04)
@@ -107,8 +113,8 @@ def test_centrifugal_pendulum_oscillates_at_its_tuning_order():
 def test_linear_modes_of_a_pendulum_follow_its_order_with_speed():
     # Linearised about steady rotation, the same pendulum's mode is sqrt(R / r) times the
     # speed (the rotor's inertia large), and at rest it is no mode at all.
-    from kdf_sim.assembly import Assembly
-    from kdf_sim.modes import linear_modes
+    from kdf_sim.dynamics.assembly import Assembly
+    from kdf_sim.dynamics.modes import linear_modes
     a = Assembly()
     rotor = a.node('rotor', 1e6)
     a.pendulum('p', rotor, 0.25, 0.09, 0.04)

@@ -3,10 +3,11 @@ its energy balance (the path of engine 'harmonic' of the sim)."""
 import math
 
 import pytest
-from kdf_sim.drivetrain import Driveline, build_drivetrain
-from kdf_sim.engine import HarmonicTorque
-from kdf_sim.profile import RPM
-from kdf_sim.steady import steady_state
+
+from kdf_sim.common.units import RPM
+from kdf_sim.dynamics.drivetrain import Driveline, build_drivetrain
+from kdf_sim.dynamics.steady import steady_state
+from kdf_sim.models.engine import HarmonicTorque
 
 SOFT = Driveline(clutch_stiffness=1.0, clutch_damping=0.0)
 

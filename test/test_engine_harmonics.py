@@ -1,9 +1,10 @@
 import math
 
-import pytest
 import numpy as np
-from kdf_sim.engine import HarmonicTorque, harmonic_analysis
-from kdf_sim.validation import InputError
+import pytest
+
+from kdf_sim.common.validation import InputError
+from kdf_sim.models.engine import HarmonicTorque, harmonic_analysis
 
 
 def test_torque_is_mean_plus_cosines_scaled_by_load():

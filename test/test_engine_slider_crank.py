@@ -4,11 +4,19 @@ import math
 
 import numpy as np
 import pytest
-from kdf_sim.engine import CYCLE, SliderCrankEngine, harmonic_analysis
-from kdf_sim.engines import ENGINES, builtin_engine
-from kdf_sim.pressure import AMBIENT, Cylinder, MeasuredPressure, SingleZonePressure, Wiebe, read_trace
-from kdf_sim.profile import RPM
-from kdf_sim.validation import InputError
+
+from kdf_sim.common.units import CYCLE, RPM
+from kdf_sim.common.validation import InputError
+from kdf_sim.models.engine import SliderCrankEngine, harmonic_analysis
+from kdf_sim.models.engines import ENGINES, builtin_engine
+from kdf_sim.models.pressure import (
+    AMBIENT,
+    Cylinder,
+    MeasuredPressure,
+    SingleZonePressure,
+    Wiebe,
+    read_trace,
+)
 
 DEG = math.pi / 180
 POINTS = 5760  # a multiple of the pressure grid and of every cylinder spacing: exact cancellation

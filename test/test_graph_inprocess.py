@@ -4,16 +4,17 @@ import math
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
-from harness import executor_with, spin_until
-from kdf_analysis.analysis_node import AnalysisNode
-from kdf_analysis.graph import TOPICS, Monitor
-from kdf_control.control_node import ControlNode
-from kdf_msgs.msg import ActuatorCommand, ActuatorState, DrivetrainTorques, EngineState, OrderTrack
-from kdf_sim.rosutil import stamp_ns
-from kdf_sim.sim_node import SimNode
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+
+from harness import executor_with, spin_until
+from kdf_analysis.graph.inprocess import TOPICS, Monitor
+from kdf_analysis.nodes.analysis_node import AnalysisNode
+from kdf_control.nodes.control_node import ControlNode
+from kdf_msgs.msg import ActuatorCommand, ActuatorState, DrivetrainTorques, EngineState, OrderTrack
+from kdf_sim.nodes.sim_node import SimNode
+from kdf_sim.ros.messages import stamp_ns
 
 DOCUMENTED = {
     '/clock': Clock, 'joint_states': JointState, 'engine_state': EngineState,

@@ -4,11 +4,12 @@ import contextlib
 import signal
 
 import pytest
-from harness import spin_until, start_kdf, stop
-from kdf_analysis.graph import TOPICS
-from kdf_msgs.msg import ActuatorCommand
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+
+from harness import spin_until, start_kdf, stop
+from kdf_analysis.graph.inprocess import TOPICS
+from kdf_msgs.msg import ActuatorCommand
 
 
 class Listener(Node):

@@ -3,10 +3,11 @@ import math
 
 import numpy as np
 import pytest
-from kdf_control.lookup import Lookup
-from kdf_control.table import build_table, write_table
-from kdf_sim.designs import I3_DESIGN
-from kdf_sim.validation import InputError
+
+from kdf_control.scheduling.lookup import Lookup
+from kdf_control.scheduling.table import build_table, write_table
+from kdf_sim.common.validation import InputError
+from kdf_sim.models.designs import I3_DESIGN
 
 SPEED = [1000.0, 2000.0, 3000.0]
 LOAD = [0.0, 1.0]

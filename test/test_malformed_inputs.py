@@ -6,18 +6,19 @@ import math
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from harness import executor_with, spin_until
-from kdf_analysis.analysis_node import AnalysisNode
-from kdf_control.control_node import ControlNode
-from kdf_control.table import build_table, write_table
-from kdf_msgs.msg import ActuatorCommand, EngineState, OrderTrack
-from kdf_sim.designs import I3_DESIGN
-from kdf_sim.profile import RPM
-from kdf_sim.rosutil import time_msg
-from kdf_sim.sim_node import SimNode
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
+
+from harness import executor_with, spin_until
+from kdf_analysis.nodes.analysis_node import AnalysisNode
+from kdf_control.nodes.control_node import ControlNode
+from kdf_control.scheduling.table import build_table, write_table
+from kdf_msgs.msg import ActuatorCommand, EngineState, OrderTrack
+from kdf_sim.common.units import RPM
+from kdf_sim.models.designs import I3_DESIGN
+from kdf_sim.nodes.sim_node import SimNode
+from kdf_sim.ros.messages import time_msg
 
 NAN, INF = math.nan, math.inf
 T = Parameter.Type

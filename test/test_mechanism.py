@@ -4,8 +4,9 @@ import math
 
 import numpy as np
 import pytest
-from kdf_sim.mechanism import Geometry, check_assembly, kinematics
-from kdf_sim.validation import InputError
+
+from kdf_sim.common.validation import InputError
+from kdf_sim.models.mechanism import Geometry, check_assembly, kinematics
 
 # i = 1.5 (a three-cylinder engine's main order), carrier 60 mm, rod 80 mm, crank 70 mm.
 GEOMETRY = Geometry(r_cg=0.036, r_pg=0.024, crank_radius=0.070, rod_length=0.080)

@@ -4,8 +4,9 @@ import math
 
 import numpy as np
 import pytest
-from kdf_sim.mechanism import Geometry, Masses, dynamics, kinematics, rod_force
-from kdf_sim.validation import InputError
+
+from kdf_sim.common.validation import InputError
+from kdf_sim.models.mechanism import Geometry, Masses, dynamics, kinematics, rod_force
 
 GEOMETRY = Geometry(r_cg=0.036, r_pg=0.024, crank_radius=0.070, rod_length=0.080)
 MASSES = Masses(flywheel=0.12, planet_mass=0.8, planet_inertia=2e-4, pin_mass=0.1, rod_mass=0.25,

@@ -4,7 +4,8 @@ import math
 
 import numpy as np
 import pytest
-from kdf_analysis import accuracy
+
+from kdf_analysis.orders import accuracy
 
 STEADY = ('stationary_noise', 'run_up_20s', 'run_up_2s', 'close_orders', 'encoder')
 

@@ -5,8 +5,9 @@ import math
 
 import numpy as np
 import pytest
-from harness import TRUTH, run_kdf, write_bag
 from rosbags.rosbag2 import StoragePlugin
+
+from harness import TRUTH, run_kdf, write_bag
 
 
 @pytest.mark.parametrize('storage, wrap', [(StoragePlugin.MCAP, None), (StoragePlugin.SQLITE3, 2 * math.pi)],

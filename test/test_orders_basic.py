@@ -3,7 +3,8 @@ import math
 
 import numpy as np
 import pytest
-from kdf_analysis.orders import OrderTracker
+
+from kdf_analysis.orders.tracker import OrderTracker
 
 
 def signal(angle):
@@ -92,7 +93,7 @@ def test_a_rising_trend_does_not_leak_into_the_orders():
 
 
 def test_angle_from_a_speed_signal_streams_and_tracks_like_the_angle():
-    from kdf_analysis.orders import SpeedAngle
+    from kdf_analysis.orders.tracker import SpeedAngle
     t = np.arange(0.0, 3.0, 1e-4)
     w0, rise = 120.0, 40.0  # rad/s and rad/s^2: the trapezoid rule is exact for a linear speed
     speed = w0 + rise * t
@@ -112,7 +113,7 @@ def test_angle_from_a_speed_signal_streams_and_tracks_like_the_angle():
 
 
 def test_angle_from_speed_skips_nan_and_restarts_when_time_goes_back():
-    from kdf_analysis.orders import SpeedAngle
+    from kdf_analysis.orders.tracker import SpeedAngle
     integrate = SpeedAngle()
     angles = integrate.feed([0.0, 1.0, 2.0, 3.0], [1.0, math.nan, 1.0, 3.0])
     assert np.isnan(angles[1]) and angles[2] == pytest.approx(2.0) and angles[3] == pytest.approx(4.0)

@@ -1,8 +1,10 @@
 import math
 
 import pytest
-from kdf_sim.profile import RPM, Profile
-from kdf_sim.validation import InputError
+
+from kdf_sim.common.units import RPM
+from kdf_sim.common.validation import InputError
+from kdf_sim.models.profile import Profile
 
 
 def test_constant_ramp_and_step():

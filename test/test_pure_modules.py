@@ -1,5 +1,6 @@
-"""Pure logic imports no rclpy: models, kinematics, tables and order tracking run and
-are tested without ROS."""
+"""Pure logic imports no rclpy: models, kinematics, tables, order tracking and the nodes'
+decisions run and are tested without ROS. The rule is by folder: only the modules in a
+ROS folder (``nodes``, ``ros``, ``graph``, ``bench``, ``app``) may import rclpy or kdf_msgs."""
 import subprocess
 import sys
 from pathlib import Path
@@ -7,14 +8,30 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[1] / 'src'
-ROS_MODULES = {'sim_node', 'control_node', 'analysis_node', 'replay_node', 'rosutil', 'graph', 'runup', 'cli'}
-PURE = sorted(f'{path.parent.name}.{path.stem}' for package in ('kdf_sim', 'kdf_control', 'kdf_analysis')
-              for path in (SRC / package / package).glob('*.py')
-              if path.stem not in ROS_MODULES and path.stem != '__init__')
+ROS_FOLDERS = {'nodes', 'ros', 'graph', 'bench', 'app'}
+PACKAGES = ('kdf_sim', 'kdf_control', 'kdf_analysis')
 
 
-def test_there_are_pure_modules():
-    assert 'kdf_sim.drivetrain' in PURE and 'kdf_analysis.orders' in PURE
+def module_name(path):
+    parts = path.relative_to(SRC).with_suffix('').parts[1:]
+    return '.'.join(parts[:-1] if parts[-1] == '__init__' else parts)
+
+
+MODULES = sorted(module_name(path) for package in PACKAGES for path in (SRC / package / package).rglob('*.py'))
+PURE = [m for m in MODULES if not ROS_FOLDERS & set(m.split('.')[1:])]
+
+
+def test_every_folder_is_a_package_of_known_kind():
+    # A module outside the packages' folders would escape the rule.
+    for package in PACKAGES:
+        for folder in (SRC / package / package).rglob('*'):
+            if folder.is_dir() and folder.name not in ('__pycache__', 'data') and 'data' not in folder.parts:
+                assert (folder / '__init__.py').is_file(), folder
+
+
+def test_there_are_pure_and_ros_modules():
+    assert 'kdf_sim.dynamics.drivetrain' in PURE and 'kdf_analysis.orders.tracker' in PURE
+    assert 'kdf_sim.nodes.sim_node' in MODULES and 'kdf_sim.nodes.sim_node' not in PURE
 
 
 @pytest.mark.parametrize('module', PURE)

@@ -5,12 +5,13 @@ import math
 
 import numpy as np
 import pytest
-from harness import executor_with, run_kdf, spin_until, start_kdf, stop, write_bag
-from kdf_analysis.bags import read_joint_signal
-from kdf_analysis.orders import track
-from kdf_msgs.msg import OrderTrack
 from rclpy.node import Node
 from rosbags.rosbag2 import StoragePlugin
+
+from harness import executor_with, run_kdf, spin_until, start_kdf, stop, write_bag
+from kdf_analysis.bags.reader import read_joint_signal
+from kdf_analysis.orders.tracker import track
+from kdf_msgs.msg import OrderTrack
 
 
 def replay_into_analysis(ros_context, ros_domain, tmp_path, bag, replay_args, until, analysis_args=()):

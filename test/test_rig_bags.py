@@ -7,8 +7,9 @@ import time
 
 import numpy as np
 import pytest
+
 from harness import run_kdf, start_kdf, stop
-from kdf_analysis.rig_bag import read_rig_bag
+from kdf_analysis.rig.recording import read_rig_bag
 
 
 def mcap_messages(bag):

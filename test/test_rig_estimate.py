@@ -4,8 +4,9 @@ import json
 
 import pytest
 import yaml
-from harness import run_kdf, write_bag
 from rosbags.rosbag2 import StoragePlugin
+
+from harness import run_kdf, write_bag
 
 HIDDEN = {'coupling_stiffness': 11500.0, 'coupling_damping': 3.2, 'carrier_friction': 4.0}
 

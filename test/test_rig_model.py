@@ -3,11 +3,12 @@ import math
 
 import numpy as np
 import pytest
-from kdf_analysis.orders import track
-from kdf_sim import rig as R
-from kdf_sim import rig_core as core
-from kdf_sim.mechanism import dynamics
-from kdf_sim.validation import InputError
+
+from kdf_analysis.orders.tracker import track
+from kdf_sim.common.validation import InputError
+from kdf_sim.models.mechanism import dynamics
+from kdf_sim.rig import core as core
+from kdf_sim.rig import model as R
 
 RPM = 2 * math.pi / 60
 

@@ -2,8 +2,9 @@
 import math
 
 import pytest
-from kdf_control.shaping import CommandShaper
-from kdf_sim.validation import InputError
+
+from kdf_control.supervision.shaping import CommandShaper
+from kdf_sim.common.validation import InputError
 
 
 def shaper(**options):

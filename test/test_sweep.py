@@ -3,17 +3,21 @@ import json
 
 import numpy as np
 import pytest
+
 from harness import run_kdf
-from kdf_analysis.sweep import chain_sweep, shape_checks, sweep
-from kdf_sim.drivetrain import build_crankshaft_chain
-from kdf_sim.engines import builtin_engine
-from kdf_sim.modes import linear_modes
-from kdf_sim.profile import RPM
+from kdf_control.scheduling.table import design_lookup
+from kdf_sim.common.units import RPM
+from kdf_sim.dynamics.drivetrain import build_crankshaft_chain
+from kdf_sim.dynamics.modes import linear_modes
+from kdf_sim.dynamics.sweep import chain_sweep, shape_checks, sweep
+from kdf_sim.models.designs import builtin_design
+from kdf_sim.models.engines import builtin_engine
 
 
 @pytest.fixture(scope='module')
 def fig6():
-    return sweep('i3_1l0_turbo', [float(n) for n in np.linspace(800, 4000, 17)], [1.0, 0.5], workers=2)
+    lookup = design_lookup(builtin_design('i3_1l0_turbo'), 800.0, 4000.0)
+    return sweep('i3_1l0_turbo', [float(n) for n in np.linspace(800, 4000, 17)], [1.0, 0.5], lookup, workers=2)
 
 
 def test_fixed_eccentricity_falls_to_a_near_zero_minimum_and_rises_beyond(fig6):

@@ -4,12 +4,19 @@ import math
 import numpy as np
 import pytest
 import yaml
-from kdf_control.synthesis import engine_demand, main_order_coefficient, mechanism_torque, period_angles, synthesise
-from kdf_control.table import build_table, write_table
-from kdf_sim.designs import I3_DESIGN, I4_DESIGN
-from kdf_sim.engines import builtin_engine
-from kdf_sim.profile import RPM
-from kdf_sim.validation import InputError
+
+from kdf_control.scheduling.synthesis import (
+    engine_demand,
+    main_order_coefficient,
+    mechanism_torque,
+    period_angles,
+    synthesise,
+)
+from kdf_control.scheduling.table import build_table, write_table
+from kdf_sim.common.units import RPM
+from kdf_sim.common.validation import InputError
+from kdf_sim.models.designs import I3_DESIGN, I4_DESIGN
+from kdf_sim.models.engines import builtin_engine
 
 
 @pytest.mark.parametrize('design', [I3_DESIGN, I4_DESIGN], ids=['i3', 'i4'])

@@ -3,10 +3,11 @@ import math
 
 import numpy as np
 import pytest
-from kdf_sim.engine import HarmonicTorque
-from kdf_sim.profile import RPM
-from kdf_sim.transfer import ideal_transfer
-from kdf_sim.validation import InputError
+
+from kdf_sim.common.units import RPM
+from kdf_sim.common.validation import InputError
+from kdf_sim.models.engine import HarmonicTorque
+from kdf_sim.models.transfer import ideal_transfer
 
 
 def sine(amplitude, order):

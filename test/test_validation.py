@@ -1,7 +1,8 @@
 import math
 
 import pytest
-from kdf_sim.validation import InputError, finite, in_range, positive
+
+from kdf_sim.common.validation import InputError, finite, in_range, positive
 
 
 def test_in_range_accepts_and_converts():

@@ -1,11 +1,11 @@
-from setuptools import setup
+from setuptools import find_packages, setup
 
 package_name = 'kdf_analysis'
 
 setup(
     name=package_name,
     version='0.1.0',
-    packages=[package_name],
+    packages=find_packages(include=[package_name, package_name + '.*']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -17,8 +17,8 @@ setup(
     description='kdf order tracking (live node and offline on bags), bags, plots and the kdf command line.',
     license='Apache-2.0',
     entry_points={'console_scripts': [
-        'analysis_node = kdf_analysis.analysis_node:main',
-        'replay_node = kdf_analysis.replay_node:main',
-        'kdf = kdf_analysis.cli:main',
+        'analysis_node = kdf_analysis.nodes.analysis_node:main',
+        'replay_node = kdf_analysis.nodes.replay_node:main',
+        'kdf = kdf_analysis.app.main:main',
     ]},
 )

@@ -1,11 +1,11 @@
-from setuptools import setup
+from setuptools import find_packages, setup
 
 package_name = 'kdf_control'
 
 setup(
     name=package_name,
     version='0.1.0',
-    packages=[package_name],
+    packages=find_packages(include=[package_name, package_name + '.*']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -17,6 +17,6 @@ setup(
     description='kdf synthesis, lookup tables and the controller node that schedules eccentricity and phase.',
     license='Apache-2.0',
     entry_points={'console_scripts': [
-        'control_node = kdf_control.control_node:main',
+        'control_node = kdf_control.nodes.control_node:main',
     ]},
 )

@@ -1,15 +1,17 @@
-from setuptools import setup
+from setuptools import find_packages, setup
 
 package_name = 'kdf_sim'
 
 setup(
     name=package_name,
     version='0.1.0',
-    packages=[package_name],
+    packages=find_packages(include=[package_name, package_name + '.*']),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
+    # The openTorsion engine data (MIT licence text and attribution beside it).
+    package_data={package_name: ['data/opentorsion_ice/*']},
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='kdf developers',
@@ -17,6 +19,6 @@ setup(
     description='kdf models (engine, mechanism, drivetrain, rig) and the simulation node, the time authority of the graph.',
     license='Apache-2.0',
     entry_points={'console_scripts': [
-        'sim_node = kdf_sim.sim_node:main',
+        'sim_node = kdf_sim.nodes.sim_node:main',
     ]},
 )

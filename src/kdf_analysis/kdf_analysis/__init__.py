@@ -1,4 +1,6 @@
-"""kdf_analysis: order tracking (live node and offline), bags, plots, and the ``kdf``
+"""kdf_analysis: order tracking (live and offline), bags, the rig fit, plots, and the ``kdf``
 command line that starts the graph.
 
-The modules other than ``analysis_node`` and ``cli`` are pure Python (no rclpy)."""
+Pure (no rclpy): ``orders``, ``bags``, ``rig``, ``plots``. ROS: ``nodes``, ``graph`` (the
+nodes in one process, the main job), ``bench``, and ``app`` (the command line; its
+commands import ROS only when they run)."""

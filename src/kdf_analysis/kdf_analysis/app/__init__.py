@@ -1,0 +1,1 @@
+"""The ``kdf`` command line: one module per command, each with its own parser."""

@@ -1,0 +1,86 @@
+"""The main job (``kdf run``): a full-load run-up of the built-in engine with the KDF
+scheduled by the controller from the lookup table, against the same run-up with e = 0,
+from the live order tracks of the crankshaft speed."""
+import math
+from pathlib import Path
+
+import numpy as np
+from rclpy.parameter import Parameter
+
+from kdf_analysis.graph import inprocess as graph
+from kdf_control.scheduling.lookup import Lookup
+from kdf_control.scheduling.table import build_table, write_table
+from kdf_sim.models.designs import builtin_design
+
+
+def settle_time(scenario):
+    """End of the scenario's first hold (s): the start-up transient of the graph is over."""
+    times, speeds = scenario['profile.time'], scenario['profile.speed_rpm']
+    for k in range(1, len(times)):
+        if speeds[k] != speeds[0]:
+            return float(times[k - 1])
+    return 0.0
+
+
+def compensable_range(lookup, load=1.0):
+    """Speeds (rpm) at which the table's eccentricity is below e_max at ``load``: where the
+    mechanism can compensate (from the lowest such grid speed to the table's end)."""
+    free = [n for n in lookup.speed_rpm if lookup.at(n, load)[0] < lookup.eccentricity_max * (1 - 1e-6)]
+    return (float(free[0]), float(lookup.speed_rpm[-1])) if free else None
+
+
+def settled_curve(run, settle):
+    """(speeds in rpm, main-order amplitudes in rpm) of a run's order tracks after ``settle``
+    (s: the start-up transient left out), in order of speed."""
+    after = np.asarray(run['track_time_s']) >= settle
+    speeds = np.asarray(run['speed_rpm'])[after]
+    order = np.argsort(speeds)
+    return speeds[order], np.asarray(run['crank_main_order_rpm'])[after][order]
+
+
+def reduction_db(on, off, band):
+    """20 log10 of the RMS main-order amplitude with e = 0 over that with control, the
+    settled curves ``on`` and ``off`` both on a common speed grid within ``band`` (rpm)."""
+    grid = np.linspace(band[0], band[1], 200)
+    a, b = np.interp(grid, *off), np.interp(grid, *on)
+    return float(20 * math.log10(np.sqrt(np.mean(a ** 2)) / np.sqrt(np.mean(b ** 2))))
+
+
+def main_job(ros_args, out_dir, scenario=None, table_path=None, baseline=True, progress=True):
+    """Returns (exit code, summary). Writes the table (unless given), the plot, into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    scenario = graph.BUILTIN_SCENARIO if scenario is None else scenario
+    if table_path is None:
+        table_path = out / 'kdf_table.yaml'
+        write_table(build_table(builtin_design('i3_1l0_turbo'), np.linspace(600, 4000, 30), np.linspace(0, 1, 11)),
+                    table_path)
+    lookup = Lookup.from_file(table_path)
+    lookup_mode = [Parameter('mode', value='lookup'), Parameter('table_file', value=str(table_path))]
+    code, summary = graph.run(ros_args, scenario, lookup_mode, progress, 'kdf run (KDF scheduled)')
+    if summary is not None:
+        summary['settle_time_s'] = settle_time(scenario)
+    if code or summary['interrupted'] or not baseline:
+        return code, summary
+    code, off = graph.run(ros_args, scenario, [Parameter('mode', value='off')], progress, 'kdf run (e = 0)')
+    if code:
+        return code, summary
+    summary['baseline'] = {k: off[k] for k in ('control_mode', 'track_time_s', 'speed_rpm', 'crank_main_order_rpm',
+                                               'sim_time_s', 'wall_time_s', 'interrupted')}
+    on = settled_curve(summary, summary['settle_time_s'])
+    off_curve = settled_curve(off, summary['settle_time_s'])
+    band = compensable_range(lookup, max(scenario.get('profile.load', [1.0])))
+    top = max(scenario['profile.speed_rpm'])
+    if band and band[0] < top and summary['speed_rpm'] and off['speed_rpm']:
+        band = (band[0], min(band[1], top))
+        summary['compensable_range_rpm'] = list(band)
+        summary['reduction_db'] = reduction_db(on, off_curve, band)
+    else:
+        summary['compensable_range_rpm'] = None
+        summary['reduction_db'] = None
+    summary['table'] = str(table_path)
+    plot = out / 'kdf_runup.png'
+    from kdf_analysis.plots import runup_plot
+    runup_plot(on, off_curve, summary, plot)
+    summary['plot'] = str(plot)
+    return 0, summary

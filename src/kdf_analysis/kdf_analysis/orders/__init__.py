@@ -1,0 +1,1 @@
+"""Order tracking in the angle domain and its accuracy cases (pure Python)."""

@@ -1,0 +1,208 @@
+"""Angle-domain order tracking: amplitude and phase of chosen orders of a signal over
+windows that are uniform in shaft angle.
+
+The signal is taken as piecewise linear between its samples, and each window's Fourier
+coefficients are integrated exactly over shaft angle from the window's exact start to
+its exact end (edges interpolated), so orders that are multiples of 2 pi / window are
+orthogonal and strong neighbours do not leak in. The component of order k is
+``amplitude * cos(k * angle + phase)`` with ``angle`` the unwrapped shaft angle (rad)."""
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from kdf_sim.common.units import CYCLE
+from kdf_sim.common.validation import InputError, in_range, positive
+
+
+@dataclass
+class OrderEstimate:
+    """Orders of one window. ``time`` (s), ``angle`` (rad) and ``speed`` (rad/s) are those
+    the estimate is valid for: the window centre and the mean speed over the window."""
+    time: float
+    angle: float
+    speed: float
+    window_angle: float
+    window_duration: float
+    orders: np.ndarray
+    amplitudes: np.ndarray
+    phases: np.ndarray
+    amplitude_uncertainties: np.ndarray
+    phase_uncertainties: np.ndarray
+    overall_level: float
+
+
+class OrderTracker:
+    """Streaming order tracker: feed samples in chunks of any size, get one estimate per
+    completed window. Windows are ``window_angle`` long (rad, 4 pi = one four-stroke
+    cycle, enough to resolve half orders) and start every ``hop_angle`` rad on a grid
+    counted from angle 0 (the cycle start). The first window after a start (or a restart)
+    gives no estimate: its mean is the reference for the next window's trend."""
+
+    def __init__(self, orders, window_angle=CYCLE, hop_angle=None):
+        self.orders = np.array([in_range(f'orders[{i}]', k, 0.0, 1000.0, low_open=True)
+                                for i, k in enumerate(orders)], dtype=float)
+        if self.orders.size == 0:
+            raise InputError('orders', 'need at least one order')
+        self.window_angle = positive('window_angle', window_angle, 'rad')
+        self.hop_angle = self.window_angle if hop_angle is None else in_range(
+            'hop_angle', hop_angle, 0.0, self.window_angle, 'rad', low_open=True)
+        self.reset()
+
+    def reset(self):
+        """Forgets all samples (after a time jump or a gap)."""
+        self._t, self._a, self._x = [], [], []
+        self._start = None
+        self._previous = None  # (start, mean) of the last window, for the trend
+
+    def feed(self, time, angle, value):
+        """Adds samples (scalars or arrays of equal length); returns the estimates of the
+        windows they complete. Samples whose value or angle is not finite are skipped;
+        a sample going back in time or in angle, or one more than a window of angle
+        after the previous one (a gap), restarts the tracking."""
+        t = np.atleast_1d(np.asarray(time, dtype=float))
+        a = np.atleast_1d(np.asarray(angle, dtype=float))
+        x = np.atleast_1d(np.asarray(value, dtype=float))
+        keep = np.isfinite(t) & np.isfinite(a) & np.isfinite(x)
+        estimates = []
+        for ti, ai, xi in zip(t[keep].tolist(), a[keep].tolist(), x[keep].tolist()):
+            if self._push(ti, ai, xi):
+                estimates.extend(self._complete_windows())
+        return estimates
+
+    def feed_sample(self, time, angle, value):
+        """One sample (finite floats, as a live message brings them): the estimates of the
+        windows it completes. The same as ``feed`` of one sample, without its array overhead."""
+        return self._complete_windows() if self._push(time, angle, value) else []
+
+    def _push(self, ti, ai, xi):
+        """Stores one sample; True if it completes a window."""
+        if self._t and (ti <= self._t[-1] or ai < self._a[-1] or ai - self._a[-1] > self.window_angle):
+            self.reset()
+        if self._start is None:
+            self._start = math.ceil(ai / self.hop_angle) * self.hop_angle
+        self._t.append(ti)
+        self._a.append(ai)
+        self._x.append(xi)
+        return ai >= self._start + self.window_angle
+
+    def _complete_windows(self):
+        estimates = []
+        t, a, x = (np.array(v) for v in (self._t, self._a, self._x))
+        while a[-1] >= self._start + self.window_angle:
+            end = self._start + self.window_angle
+            mean = window_mean(t, a, x, self._start, end)
+            # The signal's trend (a speed rising in a run-up) from the means of this window and
+            # the last: means are blind to every order, so the estimate is too.
+            # The first window after a start has no such pair: it only seeds the next one's trend.
+            if self._previous is not None and math.isclose(self._start - self._previous[0], self.hop_angle):
+                trend = (mean - self._previous[1]) / self.hop_angle
+                estimates.append(window_orders(t, a, x, self._start, end, self.orders, trend))
+            self._previous = (self._start, mean)
+            self._start += self.hop_angle
+        # Keep the samples from the last one at or before the next window's start.
+        first = max(0, int(np.searchsorted(a, self._start, side='right')) - 1)
+        self._t, self._a, self._x = self._t[first:], self._a[first:], self._x[first:]
+        return estimates
+
+
+class SpeedAngle:
+    """Shaft angle from a speed signal, for records without an angle: the speed (rad/s)
+    integrated over time by the trapezoid rule, fed in chunks of any size or one sample at a
+    time (the same angles as one batch). The angle starts at ``start`` (rad) at the first
+    sample, so phases refer to that instant, not to a cycle start. Samples with a time or
+    speed that is not finite get a NaN angle and are left out of the integral; a time going
+    back restarts it."""
+
+    def __init__(self, start=0.0):
+        self.start = start
+        self._last = None  # (time, speed, angle) of the last sample integrated
+
+    def feed_sample(self, time, speed):
+        if not (math.isfinite(time) and math.isfinite(speed)):
+            return math.nan
+        if self._last is None or time <= self._last[0]:
+            angle = self.start
+        else:
+            t0, w0, a0 = self._last
+            angle = a0 + (time - t0) * 0.5 * (w0 + speed)
+        self._last = (time, speed, angle)
+        return angle
+
+    def feed(self, time, speed):
+        t = np.atleast_1d(np.asarray(time, dtype=float))
+        w = np.atleast_1d(np.asarray(speed, dtype=float))
+        return np.array([self.feed_sample(ti, wi) for ti, wi in zip(t.tolist(), w.tolist())])
+
+
+def _clip(t, a, x, start, end):
+    """The samples over [start, end] with exact edges: signal and time interpolated there."""
+    i0 = int(np.searchsorted(a, start, side='right')) - 1
+    i1 = int(np.searchsorted(a, end, side='left'))
+    angles = a[i0:i1 + 1].copy()
+    values = x[i0:i1 + 1].copy()
+    times = t[i0:i1 + 1].copy()
+    values[0], values[-1] = np.interp([start, end], angles, values)
+    times[0], times[-1] = np.interp([start, end], angles, times)
+    angles[0], angles[-1] = start, end
+    return angles, values, times
+
+
+def window_mean(t, a, x, start, end):
+    """Mean over shaft angle of the piecewise-linear signal over [start, end]."""
+    angles, values, _ = _clip(t, a, x, start, end)
+    return float(np.sum(0.5 * (values[1:] + values[:-1]) * np.diff(angles)) / (end - start))
+
+
+def window_orders(t, a, x, start, end, orders, trend=0.0):
+    """Order estimate of the samples (``t``, ``a``, ``x``) over the angle window
+    [``start``, ``end``]; the samples must cover the window. ``trend`` (signal unit per
+    rad) is removed first, as a line through the window centre: a linear rise adds about
+    ``2 trend / k`` to order ``k`` of a plain window."""
+    angles, values, times = _clip(t, a, x, start, end)
+    width = end - start
+    centre = 0.5 * (start + end)
+    values = values - trend * (angles - centre)
+    h = np.diff(angles)
+    used = h > 0
+    a0, h = angles[:-1][used], h[used]
+    x0 = values[:-1][used]
+    slope = np.diff(values)[used] / h
+    k = orders[:, None]
+    e0 = np.exp(-1j * k * a0)
+    e1 = np.exp(-1j * k * (a0 + h))
+    # Integral of (x0 + slope (theta - a0)) exp(-i k theta) over each segment, exact.
+    segment = x0 * (e1 - e0) * 1j / k + slope * (h * e1 * 1j / k + (e1 - e0) / k ** 2)
+    coefficients = 2.0 / width * segment.sum(axis=1)
+    mean = np.sum((x0 + 0.5 * slope * h) * h) / width
+    amplitudes = np.abs(coefficients)
+    phases = np.angle(coefficients)
+    inside = (a >= start) & (a <= end)
+    fitted = mean + np.real(coefficients[:, None] * np.exp(1j * orders[:, None] * a[inside])).sum(axis=0)
+    residual = x[inside] - trend * (a[inside] - centre) - fitted
+    n = max(int(inside.sum()), 1)
+    sigma2 = float(np.mean(residual ** 2)) if inside.any() else math.nan
+    amplitude_sd = math.sqrt(2.0 * sigma2 / n)
+    duration = times[-1] - times[0]
+    fluctuation = np.sum(((x0 - mean) ** 2 + (x0 - mean) * slope * h + (slope * h) ** 2 / 3.0) * h) / width
+    return OrderEstimate(
+        time=float(np.interp(centre, angles, times)), angle=centre, speed=width / duration if duration > 0 else math.nan,
+        window_angle=width, window_duration=duration, orders=orders.copy(), amplitudes=amplitudes,
+        phases=phases, amplitude_uncertainties=np.full(orders.shape, amplitude_sd),
+        # A phase is no better known than the whole circle: an absent order's is pi.
+        phase_uncertainties=np.minimum(amplitude_sd / np.maximum(amplitudes, 1e-300), math.pi),
+        overall_level=math.sqrt(max(fluctuation, 0.0)))
+
+
+def track(time, angle, value, orders, window_angle=CYCLE, hop_angle=None, chunk=100_000, progress=None):
+    """Offline order tracking of a whole record, fed in chunks (the same estimates as the
+    live tracker); ``progress(done, total)`` after each chunk."""
+    tracker = OrderTracker(orders, window_angle, hop_angle)
+    estimates = []
+    n = len(time)
+    for start in range(0, n, chunk):
+        estimates.extend(tracker.feed(time[start:start + chunk], angle[start:start + chunk],
+                                      value[start:start + chunk]))
+        if progress:
+            progress(min(start + chunk, n), n)
+    return estimates

@@ -1,0 +1,1 @@
+"""Rig recordings and the fit of rig parameters to them (pure Python)."""

@@ -1,0 +1,135 @@
+"""Rig recordings as rosbag2 (MCAP by default, sqlite3 on request), written with ``rosbags``
+(pure Python, no rclpy) and read back for estimation and validation.
+
+Topics (stamped with the sample time; the bag time of each message is its stamp):
+
+- ``/joint_states`` (``sensor_msgs/JointState``): joints ``stand_flywheel`` (position,
+  velocity, effort = motor torque), ``carrier`` (effort = torque-sensor torque), ``planet``
+  (effort = the mesh force's torque on the planet), ``flywheel`` (effort NaN: not measured);
+  positions unwrapped, rad; velocities rad/s; efforts N m;
+- ``/rig/measurements`` (``kdf_msgs/RigMeasurement``): what the paper's rig measures, with
+  the set-point and the mechanism's eccentricity and phase."""
+import math
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from kdf_analysis.bags.reader import reading
+from kdf_sim.common.units import wrap_phase
+from kdf_sim.common.validation import InputError
+
+JOINT_STATES = '/joint_states'
+MEASUREMENTS = '/rig/measurements'
+MEASUREMENT_TYPE = 'kdf_msgs/msg/RigMeasurement'
+JOINTS = ('stand_flywheel', 'carrier', 'planet', 'flywheel')
+FIELDS = ('torque_sensor_torque', 'rod_force', 'carrier_angle', 'carrier_speed', 'stand_acceleration',
+          'stand_speed', 'speed_setpoint', 'motor_torque', 'eccentricity', 'phase')
+STORAGES = ('mcap', 'sqlite3')
+
+
+def message_definition(msgtype):
+    """The .msg text of an installed interface (``pkg/msg/Name``): from the ament prefixes,
+    or this interpreter's prefix where the kdf_msgs build installs it."""
+    package, _, name = msgtype.partition('/msg/')
+    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p] + [sys.prefix]
+    for prefix in prefixes:
+        path = Path(prefix) / 'share' / package / 'msg' / f'{name}.msg'
+        if path.exists():
+            return path.read_text(encoding='utf-8')
+    raise InputError('kdf_msgs', f'{msgtype} is not installed (run make setup)')
+
+
+def typestore():
+    """The rosbags typestore of ROS 2 Jazzy with kdf's rig message registered."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(get_types_from_msg(message_definition(MEASUREMENT_TYPE), MEASUREMENT_TYPE))
+    return store
+
+
+class RigBagWriter:
+    """Writes rig signals (``kdf_sim.rig`` dicts) into a new bag; a context manager that
+    closes the bag (index, summary, metadata) whatever ends the block."""
+
+    def __init__(self, path, storage='mcap', eccentricity=0.0, phase=0.0):
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        if storage not in STORAGES:
+            raise InputError('--storage', f'{storage!r} is not one of {", ".join(STORAGES)}')
+        self.path = Path(path)
+        if self.path.exists():
+            raise InputError('--bag', f'{path} exists: give a new folder')
+        self.store = typestore()
+        plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
+        self.writer = Writer(self.path, version=9, storage_plugin=plugin)
+        self.eccentricity, self.phase = eccentricity, phase
+        self.messages = 0
+
+    def __enter__(self):
+        self.writer.open()
+        types = self.store.types
+        self.JointState = types['sensor_msgs/msg/JointState']
+        self.Measurement = types[MEASUREMENT_TYPE]
+        self.Header = types['std_msgs/msg/Header']
+        self.Time = types['builtin_interfaces/msg/Time']
+        self.joints = self.writer.add_connection(JOINT_STATES, self.JointState.__msgtype__, typestore=self.store)
+        self.measurements = self.writer.add_connection(MEASUREMENTS, MEASUREMENT_TYPE, typestore=self.store)
+        return self
+
+    def __exit__(self, *exc):
+        self.writer.close()
+        return False
+
+    def write(self, signals, r_pg, start_s=0.0):
+        """Writes the samples of one chunk of signals (times ``start_s + signals['time']``);
+        ``r_pg`` (m) turns the mesh force into its torque on the planet."""
+        serialize = self.store.serialize_cdr
+        s = signals
+        # The flywheel angle unwrapped: it stays within a turn of the carrier's.
+        flywheel = s['carrier_angle'] + wrap_phase(s['flywheel_angle'] - s['carrier_angle'])
+        for i, t in enumerate(s['time'].tolist()):
+            ns = int(round((start_s + t) * 1e9))
+            header = self.Header(stamp=self.Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), frame_id='rig')
+            joint_state = self.JointState(
+                header=header, name=list(JOINTS),
+                position=np.array([s['stand_angle'][i], s['carrier_angle'][i], s['planet_angle'][i], flywheel[i]]),
+                velocity=np.array([s['stand_speed'][i], s['carrier_speed'][i], s['planet_speed'][i],
+                                   s['flywheel_speed'][i]]),
+                effort=np.array([s['motor_torque'][i], s['torque_sensor'][i], -s['mesh_force'][i] * r_pg, math.nan]))
+            measurement = self.Measurement(
+                header=header, torque_sensor_torque=s['torque_sensor'][i], rod_force=s['rod_force'][i],
+                carrier_angle=s['carrier_angle'][i], carrier_speed=s['carrier_speed'][i],
+                stand_acceleration=s['stand_acceleration'][i], stand_speed=s['stand_speed'][i],
+                speed_setpoint=s['speed_setpoint'][i], motor_torque=s['motor_torque'][i],
+                eccentricity=self.eccentricity, phase=self.phase)
+            self.writer.write(self.joints, ns, serialize(joint_state, self.JointState.__msgtype__))
+            self.writer.write(self.measurements, ns, serialize(measurement, MEASUREMENT_TYPE))
+            self.messages += 2
+
+
+def read_rig_bag(bag, progress=None):
+    """The ``/rig/measurements`` of a bag as arrays: ``time`` (s, header stamps) and every
+    field of RigMeasurement (``torque_sensor_torque`` ...), in time order. InputError for a
+    bag without them."""
+    columns = {name: [] for name in ('time',) + FIELDS}
+    with reading(bag) as reader:
+        connections = [c for c in reader.connections if c.topic == MEASUREMENTS]
+        if not connections:
+            topics = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
+            raise InputError('BAG', f'{bag} has no {MEASUREMENTS} (a rig recording of kdf rig); topics: {topics}')
+        if connections[0].msgtype != MEASUREMENT_TYPE:
+            raise InputError('BAG', f'{MEASUREMENTS} holds {connections[0].msgtype}, not {MEASUREMENT_TYPE}')
+        total = sum(c.msgcount for c in connections) or 1
+        for done, (connection, _, raw) in enumerate(reader.messages(connections=connections), start=1):
+            msg = reader.deserialize(raw, connection.msgtype)
+            columns['time'].append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+            for name in FIELDS:
+                columns[name].append(getattr(msg, name))
+            if progress and done % 5000 == 0:
+                progress(done, total)
+    if len(columns['time']) < 2:
+        raise InputError('BAG', f'{bag}: {MEASUREMENTS} holds {len(columns["time"])} messages')
+    arrays = {name: np.asarray(values, dtype=float) for name, values in columns.items()}
+    order = np.argsort(arrays['time'], kind='stable')
+    return {name: values[order] for name, values in arrays.items()}

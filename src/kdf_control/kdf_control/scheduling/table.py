@@ -1,0 +1,122 @@
+"""Lookup tables of eccentricity and phase over speed and load (paper section 7) for a
+fixed mechanism geometry: one synthesis per grid point, the eccentricity bounded by the
+design's travel and marked saturated where the demand needs more.
+
+File format (YAML, what the controller reads): ``speed_rpm`` and ``load`` are the axes;
+``eccentricity`` (m), ``phase`` (rad), ``saturated``, ``relative_residual`` (RMS of what is left over the RMS of the
+demand) and ``main_order_residual`` (the same for the main order alone) are grids
+with one row per speed and one column per load (``grid[i][j]`` at ``speed_rpm[i]``,
+``load[j]``). ``phase_period`` (rad, ``2 pi / i``) is the period in which phases are
+equivalent: interpolate them on that circle."""
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import yaml
+
+from kdf_control.scheduling.synthesis import engine_demand, period_angles, synthesise
+from kdf_sim.common.batch import run_jobs
+from kdf_sim.common.units import RPM
+from kdf_sim.common.validation import InputError
+from kdf_sim.models.designs import Design
+from kdf_sim.models.engines import builtin_engine
+from kdf_sim.models.mechanism import Geometry, Masses
+
+FORMAT = 'kdf lookup table 1'
+
+
+@dataclass
+class LookupTable:
+    engine: str
+    design: Design
+    speed_rpm: np.ndarray
+    load: np.ndarray
+    eccentricity: np.ndarray
+    phase: np.ndarray
+    saturated: np.ndarray
+    relative_residual: np.ndarray
+    main_order_residual: np.ndarray
+
+    @property
+    def phase_period(self):
+        return 2 * math.pi / self.design.geometry.ratio
+
+    def to_dict(self):
+        g, m = self.design.geometry, self.design.masses
+        return {
+            'format': FORMAT,
+            'engine': self.engine,
+            'eccentricity_max': self.design.eccentricity_max,
+            'phase_period': self.phase_period,
+            'geometry': {k: getattr(g, k) for k in Geometry.__dataclass_fields__},
+            'masses': {k: getattr(m, k) for k in Masses.__dataclass_fields__},
+            'speed_rpm': self.speed_rpm.tolist(),
+            'load': self.load.tolist(),
+            'eccentricity': self.eccentricity.tolist(),
+            'phase': self.phase.tolist(),
+            'saturated': self.saturated.tolist(),
+            'relative_residual': self.relative_residual.tolist(),
+            'main_order_residual': self.main_order_residual.tolist(),
+        }
+
+
+def write_table(table, path):
+    with open(path, 'w', encoding='utf-8') as stream:
+        stream.write('# Lookup table of the kinematically driven flywheel, written by `kdf table`.\n'
+                     '# Grids: one row per speed_rpm, one column per load. eccentricity in m, phase in rad\n'
+                     '# (equivalent modulo phase_period), saturated: the demand needs more than eccentricity_max.\n')
+        yaml.safe_dump(table.to_dict(), stream, sort_keys=False, default_flow_style=None, width=200)
+
+
+_ENGINE = {}
+
+
+def _worker_row(job):
+    """One speed row, loads in order, each fit started from the previous one."""
+    design, speed_rpm, loads, points = job
+    engine = _ENGINE.get(design.engine) or _ENGINE.setdefault(design.engine, builtin_engine(design.engine))
+    phi = period_angles(design, points)
+    speed = speed_rpm * RPM
+    row, start = [], None
+    for load in loads:
+        result = synthesise(design, phi, engine_demand(engine, speed, load, phi), speed, start=start)
+        e = result.values['eccentricity']
+        row.append((e, result.values['phase'], result.active_bounds.get('eccentricity') == 'upper',
+                    result.relative_residual, result.main_order_residual))
+        start = result.values if e > 1e-3 * design.eccentricity_max else None
+    return row
+
+
+def build_table(design, speeds_rpm, loads, points=360, workers=2, progress=None):
+    """Synthesises eccentricity and phase over the grid; ``progress(done, total)`` is
+    called as speed rows complete. Rows run in ``workers`` processes."""
+    speeds_rpm = _axis('speed_rpm', speeds_rpm, 1.0, 20000.0)
+    loads = _axis('load', loads, 0.0, 1.0)
+    builtin_engine(design.engine)  # a bad engine name fails here, in one line
+    jobs = [(design, float(n), loads.tolist(), points) for n in speeds_rpm]
+    rows = run_jobs(_worker_row, jobs, workers, progress)
+    grid = np.array(rows, dtype=object)
+    return LookupTable(engine=design.engine, design=design, speed_rpm=speeds_rpm, load=loads,
+                       eccentricity=grid[:, :, 0].astype(float), phase=grid[:, :, 1].astype(float),
+                       saturated=grid[:, :, 2].astype(bool), relative_residual=grid[:, :, 3].astype(float),
+                       main_order_residual=grid[:, :, 4].astype(float))
+
+
+def _axis(field, values, low, high):
+    values = np.asarray(values, dtype=float)
+    if values.ndim != 1 or values.size < 2:
+        raise InputError(field, 'needs at least two values')
+    if not np.all(np.isfinite(values)) or np.any(values < low) or np.any(values > high):
+        raise InputError(field, f'values must lie in [{low:g}, {high:g}]')
+    if np.any(np.diff(values) <= 0):
+        raise InputError(field, 'values must increase')
+    return values
+
+
+def design_lookup(design, speed_start_rpm, speed_stop_rpm, workers=2):
+    """The lookup of a table built for ``design`` over the speed range (30 speeds) and the
+    loads 0 .. 1 (11): the schedule of a sweep that is not given a table file."""
+    from kdf_control.scheduling.lookup import Lookup
+    table = build_table(design, np.linspace(speed_start_rpm, speed_stop_rpm, 30), np.linspace(0.0, 1.0, 11),
+                        workers=workers)
+    return Lookup.from_table(table)

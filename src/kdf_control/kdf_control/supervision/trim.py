@@ -1,0 +1,65 @@
+"""Adaptive trim of eccentricity and phase around the table value, from the live order
+tracking of the crankshaft speed (beyond the paper: closing the loop).
+
+Phasors ``c`` of ``Re(c exp(j k phi))`` at the main order ``k``. The crankshaft speed's
+phasor ``s`` measures the torque the mechanism leaves uncompensated,
+``r = j k Omega J s`` (``J`` the inertia at the crankshaft: ``J Omega ds/dphi`` = torque). The
+mechanism's torque phasor at eccentricity ``e`` and phase ``beta`` is about ``g e
+exp(-j k beta)`` (its torque grows about in proportion to ``e``, and ``beta`` only shifts it
+in ``phi``), with ``g`` from the mechanism model at the speed. So the control ``u = e exp(-j k
+beta)`` is corrected by ``gain * r / g`` per estimate: a Newton step on the residual, damped
+by ``gain``. The trim's authority is bounded in e and in beta, and it is reset on request."""
+import math
+
+import numpy as np
+
+from kdf_control.scheduling.synthesis import (
+    main_order_coefficient,
+    mechanism_torque,
+    period_angles,
+)
+from kdf_sim.common.units import wrap_phase
+from kdf_sim.common.validation import in_range, positive
+
+
+class Trim:
+    def __init__(self, design, inertia, gain=0.3, max_eccentricity=0.0005, max_phase=0.2):
+        self.design = design
+        self.order = design.geometry.ratio
+        self.inertia = positive('trim.inertia', inertia, 'kg m^2')
+        self.gain = in_range('trim.gain', gain, 0.0, 1.0, low_open=True)
+        self.max_eccentricity = in_range('trim.max_eccentricity', max_eccentricity, 0.0, 0.1, 'm')
+        self.max_phase = in_range('trim.max_phase', max_phase, 0.0, math.pi, 'rad')
+        self.eccentricity = 0.0
+        self.phase = 0.0
+        self._phi = period_angles(design, 360)
+        self._g = {}
+
+    def reset(self):
+        self.eccentricity = self.phase = 0.0
+
+    def mechanism_gain(self, speed):
+        """g: the mechanism's main-order torque phasor per metre of eccentricity at beta = 0
+        and ``speed`` (rad/s); its torque scales with speed squared."""
+        if 'unit' not in self._g:
+            reference = 0.5 * self.design.eccentricity_max
+            torque = mechanism_torque(self.design, reference, 0.0, self._phi, 1.0)
+            self._g['unit'] = main_order_coefficient(torque, self._phi, self.order) / reference
+        return self._g['unit'] * speed * speed
+
+    def update(self, speed, amplitude, phase, table_eccentricity, table_phase):
+        """One step from an order estimate of the crankshaft speed (``amplitude`` rad/s,
+        ``phase`` rad) at ``speed`` (rad/s), around the table's values; returns the trims
+        (m, rad)."""
+        k = self.order
+        s = amplitude * np.exp(1j * phase)
+        residual = 1j * k * speed * self.inertia * s
+        u = (table_eccentricity + self.eccentricity) * np.exp(-1j * k * (table_phase + self.phase))
+        u = u + self.gain * residual / self.mechanism_gain(speed)
+        e = abs(u)
+        beta = -np.angle(u) / k
+        period = 2 * math.pi / k
+        turn = wrap_phase(beta - table_phase, period)
+        self.eccentricity = min(max(e - table_eccentricity, -self.max_eccentricity), self.max_eccentricity)
+        self.phase = min(max(turn, -self.max_phase), self.max_phase)
+        return self.eccentricity, self.phase

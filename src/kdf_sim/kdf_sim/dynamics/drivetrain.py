@@ -1,0 +1,154 @@
+"""Drivetrain models: the engine with its flywheel device (single mass flywheel, dual mass
+flywheel, KDF) and the driveline behind it on a dynamometer, as torsional models assembled
+by ``kdf_sim.assembly``; and the 9-inertia crankshaft of the built-in 6-cylinder. SI units."""
+import math
+from dataclasses import dataclass
+
+from kdf_sim.common.validation import InputError
+
+
+@dataclass
+class Sample:
+    """What a model reports at one instant. Angles in rad, speeds in rad/s, torques in N m,
+    forces in N; a quantity the model does not have is NaN."""
+    time: float
+    joint_names: tuple
+    joint_positions: tuple
+    joint_velocities: tuple
+    joint_efforts: tuple
+    crank_angle: float
+    speed: float
+    load: float
+    engine_torque: float
+    mean_torque: float
+    compensation_torque: float = math.nan
+    clutch_torque: float = math.nan
+    load_torque: float = math.nan
+    rod_force: float = math.nan
+    torque_sensor_torque: float = math.nan
+
+
+@dataclass(frozen=True)
+class Driveline:
+    """Parameters of the parts around the engine (kg m^2, N m/rad, N m s/rad, N m, rad).
+    Illustrative values of a passenger car, not of one vehicle: a single mass flywheel of
+    0.12 kg m^2 with a clutch-disc damper puts the gearbox-input resonance near 60 Hz
+    (the 1.5th order at about 2500 rpm); the DMF's arc spring (300 N m/rad, 5.2 N m/deg, then
+    1200 N m/rad beyond 0.7 rad and an end stop at 1.0 rad) puts its resonance near 13 Hz,
+    the 1.5th order at about 540 rpm, below idle."""
+    crankshaft: float = 0.04
+    smf_flywheel: float = 0.12
+    kdf_carrier: float = 0.03
+    clutch_stiffness: float = 1500.0
+    clutch_damping: float = 2.0
+    gearbox_input: float = 0.01
+    driveline_stiffness: float = 6000.0
+    driveline_damping: float = 20.0
+    load_inertia: float = 2.0
+    dmf_primary: float = 0.10
+    dmf_secondary: float = 0.05
+    arc_stiffness: float = 300.0
+    arc_angle1: float = 0.7
+    arc_stiffness2: float = 1200.0
+    arc_stop: float = 1.0
+    arc_stop_stiffness: float = 3.0e4
+    arc_friction: float = 5.0
+    arc_slip: float = 0.2
+    arc_damping: float = 0.5
+    # Centrifugal pendulums on the DMF secondary (dmf_cpva): 4 x 0.25 kg, pivots at 90 mm,
+    # length 37.5 mm: tuned to order sqrt(90 / 37.5) = 1.55, 3 % above the main order 1.5
+    # (the usual over-tuning against the softening of circular paths).
+    cpva_mass: float = 1.0
+    cpva_radius: float = 0.09
+    cpva_length: float = 0.0375
+    cpva_damping: float = 1e-4
+    input_shaft_stiffness: float = 5000.0
+    input_shaft_damping: float = 2.0
+    dyno_bandwidth: float = 1.0
+    # The vehicle reduced to the crankshaft in a middle gear (1200 kg, wheel radius 0.3 m,
+    # overall ratio 5.5): inertia, rolling resistance and aerodynamic drag torque coefficient.
+    vehicle_inertia: float = 3.6
+    road_rolling: float = 7.7
+    road_aero: float = 6.8e-5
+
+
+DEVICES = ('smf', 'dmf', 'kdf', 'dmf_cpva')
+
+
+LOADS = ('dyno', 'vehicle')
+
+
+def build_drivetrain(engine, device, design=None, driveline=Driveline(), load_side='dyno'):
+    """The drivetrain of ``engine`` with the flywheel ``device`` (smf, dmf or kdf with the
+    ``design``): crankshaft -> [flywheel device] -> gearbox input -> driveline -> load, the
+    load a dynamometer that holds the operating speed (``dyno``) or the vehicle with its
+    road load (``vehicle``)."""
+    from kdf_sim.dynamics.assembly import Assembly, attach_engine, attach_kdf
+    if device not in DEVICES:
+        raise InputError('device', f'{device!r} is not one of {", ".join(DEVICES)}')
+    if load_side not in LOADS:
+        raise InputError('load_side', f'{load_side!r} is not one of {", ".join(LOADS)}')
+    d = driveline
+    a = Assembly()
+    if device == 'smf':
+        crank = a.node('crankshaft', d.crankshaft + d.smf_flywheel)
+        upstream = crank
+    elif device == 'kdf':
+        if design is None:
+            raise InputError('design', 'a KDF drivetrain needs a design')
+        crank = a.node('crankshaft', d.crankshaft + d.kdf_carrier)
+        attach_kdf(a, design, crank)
+        upstream = crank
+    else:
+        crank = a.node('crankshaft', d.crankshaft + d.dmf_primary)
+        secondary = a.node('dmf_secondary', d.dmf_secondary)
+        a.spring('arc_spring', crank, secondary, d.arc_stiffness, damping=d.arc_damping, angle1=d.arc_angle1,
+                 stiffness2=d.arc_stiffness2, stop=d.arc_stop, stop_stiffness=d.arc_stop_stiffness,
+                 friction=d.arc_friction, slip=d.arc_slip)
+        upstream = secondary
+    gearbox = a.node('gearbox_input', d.gearbox_input)
+    if device == 'dmf_cpva':
+        a.pendulum('cpva', secondary, d.cpva_mass, d.cpva_radius, d.cpva_length, d.cpva_damping)
+    if device in ('dmf', 'dmf_cpva'):
+        a.spring('input_shaft', upstream, gearbox, d.input_shaft_stiffness, damping=d.input_shaft_damping)
+    else:
+        a.spring('clutch_damper', upstream, gearbox, d.clutch_stiffness, damping=d.clutch_damping)
+    load = a.node('load', d.load_inertia if load_side == 'dyno' else d.vehicle_inertia)
+    a.spring('driveline', gearbox, load, d.driveline_stiffness, damping=d.driveline_damping)
+    attach_engine(a, engine, [crank])
+    if load_side == 'dyno':
+        a.dyno(load, a.total_inertia(), d.dyno_bandwidth)
+    else:
+        a.road(load, d.road_rolling, d.road_aero)
+    model = a.build()
+    model.device = device
+    return model
+
+
+# The 6-cylinder diesel of Mendes et al. (2008): crankshaft as 9 inertias from the pulley to
+# the flywheel and the stiffness between them (shared/data/external/opentorsion-ice/README.md).
+MENDES_INERTIAS = (('pulley', 0.0170), ('gear', 0.0090), ('cyl1', 0.0467), ('cyl2', 0.0327), ('cyl3', 0.0467),
+                   ('cyl4', 0.0467), ('cyl5', 0.0327), ('cyl6', 0.0487), ('flywheel', 2.0750))
+MENDES_STIFFNESS = (1.106e6, 1.631e6, 1.253e6, 1.253e6, 1.678e6, 1.253e6, 1.253e6, 1.976e6)
+MENDES_CYLINDER_DAMPING = 2.0  # N m s/rad, absolute, at each cylinder inertia
+MENDES_LOSS_FACTOR = 0.035  # relative damping: coefficient = loss factor * stiffness / excitation frequency
+
+
+def build_crankshaft_chain(engine, speed, order=None, dyno_bandwidth=1.0):
+    """The 9-inertia crankshaft of ``mendes2008_6cyl`` with a rigid flywheel on a
+    dynamometer. The shafts' damping is the loss factor's at the excitation frequency of
+    ``order`` (default: the main order) at ``speed`` (rad/s)."""
+    from kdf_sim.dynamics.assembly import Assembly, attach_engine
+    order = engine.main_order if order is None else order
+    frequency = order * speed
+    a = Assembly()
+    nodes = [a.node(name, inertia, MENDES_CYLINDER_DAMPING if name.startswith('cyl') else 0.0)
+             for name, inertia in MENDES_INERTIAS]
+    for k, stiffness in enumerate(MENDES_STIFFNESS):
+        a.spring(f'{MENDES_INERTIAS[k][0]}-{MENDES_INERTIAS[k + 1][0]}', nodes[k], nodes[k + 1], stiffness,
+                 damping=MENDES_LOSS_FACTOR * stiffness / frequency)
+    attach_engine(a, engine, nodes[2:8])
+    a.dyno(nodes[-1], a.total_inertia(), dyno_bandwidth)
+    model = a.build()
+    model.device = 'none'
+    return model

@@ -1,0 +1,73 @@
+"""Operating profile of a run: speed and load as piecewise-linear functions of time.
+
+A constant operating point is one breakpoint, a ramp two, a step two breakpoints at
+the same time. Before the first and after the last breakpoint the end values hold."""
+import bisect
+
+from kdf_sim.common.config import check_sections, section
+from kdf_sim.common.units import RPM
+from kdf_sim.common.validation import InputError, finite, in_range
+
+
+class Profile:
+    """Speed (rad/s) and load (fraction of full load) against time (s)."""
+
+    def __init__(self, time, speed_rpm, load):
+        time, speed_rpm, load = list(time), list(speed_rpm), list(load)
+        if not (len(time) == len(speed_rpm) == len(load)) or not time:
+            raise InputError('profile', 'time, speed_rpm and load need the same number of entries '
+                                        f'(at least 1), got {len(time)}, {len(speed_rpm)}, {len(load)}')
+        self.time = [finite(f'profile.time[{i}]', t) for i, t in enumerate(time)]
+        for i in range(1, len(self.time)):
+            if self.time[i] < self.time[i - 1]:
+                raise InputError(f'profile.time[{i}]', 'must not decrease, '
+                                 f'got {self.time[i]:g} s after {self.time[i - 1]:g} s')
+        self.speed = [in_range(f'profile.speed_rpm[{i}]', n, 0.0, 20000.0, 'rpm', low_open=True) * RPM
+                      for i, n in enumerate(speed_rpm)]
+        self.load = [in_range(f'profile.load[{i}]', x, 0.0, 1.0) for i, x in enumerate(load)]
+
+    @classmethod
+    def constant(cls, speed_rpm, load):
+        return cls([0.0], [speed_rpm], [load])
+
+    @property
+    def end_time(self):
+        """Time of the last breakpoint (s)."""
+        return self.time[-1]
+
+    def at(self, t):
+        """(speed in rad/s, load) at time ``t``."""
+        return self._interpolate(self.speed, t), self._interpolate(self.load, t)
+
+    def _interpolate(self, values, t):
+        times = self.time
+        if t <= times[0]:
+            return values[0]
+        if t >= times[-1]:
+            return values[-1]
+        i = bisect.bisect_right(times, t)
+        t0, t1 = times[i - 1], times[i]
+        if t1 == t0:
+            return values[i]
+        w = (t - t0) / (t1 - t0)
+        return values[i - 1] + w * (values[i] - values[i - 1])
+
+
+def scenario_from_config(config):
+    """Sim parameter defaults from a config's ``run:`` section: ``profile: {time: [s],
+    speed_rpm: [rpm], load: [0..1]}`` and ``duration`` (s, default: the profile's end)."""
+    check_sections(config, {'run'})
+    run = section(config, 'run', {'profile', 'duration'}, required=('profile',))
+    profile = section(run, 'profile', {'time', 'speed_rpm', 'load'}, ('time', 'speed_rpm', 'load'), 'run')
+    try:
+        checked = Profile(*(as_list(f'run.profile.{key}', profile[key]) for key in ('time', 'speed_rpm', 'load')))
+    except InputError as error:
+        raise error.within('profile', 'run.profile') from None
+    duration = in_range('run.duration', run.get('duration', checked.end_time), 0.0, 1e6, 's', low_open=True)
+    return {'profile.time': checked.time, 'profile.speed_rpm': [w / RPM for w in checked.speed],
+            'profile.load': checked.load, 'duration': duration}
+
+
+def as_list(field, value):
+    values = value if isinstance(value, list) else [value]
+    return [finite(f'{field}[{i}]', v) for i, v in enumerate(values)]

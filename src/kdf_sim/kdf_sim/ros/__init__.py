@@ -1,0 +1,1 @@
+"""ROS plumbing every kdf node shares: stamps and diagnostics, parameters, the main loop."""
