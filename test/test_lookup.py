@@ -63,3 +63,13 @@ def test_bad_tables_name_the_field(change, field):
     assert error.value.field == field
     with pytest.raises(InputError, match='table.phase: needs 3 x 2 = 6'):
         Lookup.from_flat(SPEED, LOAD, [0.0] * 6, [0.0] * 5, 0.003, 1.0)
+
+
+def test_full_compensation_speed_is_the_first_speed_below_the_travel():
+    # e saturated at e_max up to 1500 rpm at full load, at 1000 rpm at half load.
+    lookup = Lookup([1000.0, 1500.0, 2000.0], [0.5, 1.0], [[0.002, 0.003], [0.0015, 0.003], [0.001, 0.002]],
+                    [[0.0, 0.0]] * 3, 0.003)
+    assert lookup.full_compensation_speed(1.0) == 2000.0
+    assert lookup.full_compensation_speed(0.5) == 1000.0
+    assert Lookup([1000.0, 2000.0], [0.0, 1.0], [[0.003] * 2] * 2, [[0.0] * 2] * 2, 0.003) \
+        .full_compensation_speed(1.0) is None

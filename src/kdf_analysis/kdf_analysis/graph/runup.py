@@ -25,8 +25,8 @@ def settle_time(scenario):
 def compensable_range(lookup, load=1.0):
     """Speeds (rpm) at which the table's eccentricity is below e_max at ``load``: where the
     mechanism can compensate (from the lowest such grid speed to the table's end)."""
-    free = [n for n in lookup.speed_rpm if lookup.at(n, load)[0] < lookup.eccentricity_max * (1 - 1e-6)]
-    return (float(free[0]), float(lookup.speed_rpm[-1])) if free else None
+    start = lookup.full_compensation_speed(load)
+    return None if start is None else (start, float(lookup.speed_rpm[-1]))
 
 
 def settled_curve(run, settle):

@@ -115,6 +115,14 @@ class Lookup:
         z = sum(w * np.exp(1j * scale * self.phase[c]) for w, c in zip(weights, cells))
         return float(e), float(np.angle(z) / scale)
 
+    def full_compensation_speed(self, load: float) -> float | None:
+        """The lowest table speed (rpm) at which the table's eccentricity is below e_max at
+        ``load``: from there on the mechanism compensates fully; None if it never does."""
+        for speed in self.speed_rpm:
+            if self.at(speed, load)[0] < self.eccentricity_max * (1 - 1e-6):
+                return float(speed)
+        return None
+
 
 def _cell(axis, x):
     x = min(max(float(x), axis[0]), axis[-1])

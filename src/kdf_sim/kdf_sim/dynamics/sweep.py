@@ -20,12 +20,8 @@ CHAIN_STEP = 2e-5  # s: the crankshaft chain's modes reach 3 kHz
 def fixed_phase(lookup, load):
     """The phase of the fixed-eccentricity KDF: the table's phase at full compensation
     (where the table's eccentricity first drops below e_max at this load)."""
-    speeds = lookup.speed_rpm
-    for n in speeds:
-        e, phase = lookup.at(n, load)
-        if e < lookup.eccentricity_max * (1 - 1e-6):
-            return phase
-    return lookup.at(speeds[-1], load)[1]
+    speed = lookup.full_compensation_speed(load)
+    return lookup.at(lookup.speed_rpm[-1] if speed is None else speed, load)[1]
 
 
 def _device_row(job):
