@@ -1,6 +1,6 @@
 # The two commands of a fresh machine: `make run` (the built-in scenario) and
 # `make test` (the whole suite). Both install what they need first (`make setup`).
-.PHONY: setup run test bench clean
+.PHONY: setup run test lint bench clean
 
 setup:
 	@bash tools/setup.sh
@@ -10,6 +10,9 @@ run: setup
 
 test: setup
 	@.venv/bin/python -m pytest
+
+lint: setup
+	@.venv/bin/ruff check src test
 
 bench: setup
 	@.venv/bin/kdf bench

@@ -26,6 +26,7 @@ def ros_context(ros_domain, tmp_path):
     from rclpy.signals import SignalHandlerOptions
     os.environ['ROS_LOG_DIR'] = str(tmp_path / 'ros_log')
     context = Context()
-    rclpy.init(context=context, domain_id=ros_domain, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(context=context, domain_id=ros_domain,
+               signal_handler_options=SignalHandlerOptions.NO)
     yield context
     rclpy.try_shutdown(context=context)

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-KDF = [sys.executable, '-m', 'kdf_analysis.app.main']
+KDF = [sys.executable, '-m', 'kdf_analysis.app']
 
 
 @contextlib.contextmanager
@@ -49,8 +49,9 @@ def kdf_env(domain, tmp_path):
 
 def start_kdf(args, domain, tmp_path):
     """Starts ``kdf ARGS`` as a process of its own (its own process group)."""
-    return subprocess.Popen(KDF + list(args), env=kdf_env(domain, tmp_path), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    return subprocess.Popen(KDF + list(args), env=kdf_env(domain, tmp_path),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
 
 
 def stop(process, sig=signal.SIGINT, timeout=20.0):
@@ -69,10 +70,12 @@ def stop(process, sig=signal.SIGINT, timeout=20.0):
 def run_kdf(args, domain=None, tmp_path=None, timeout=300):
     """Runs ``kdf ARGS`` to completion: CompletedProcess with text output."""
     env = kdf_env(domain, tmp_path) if domain is not None else dict(os.environ)
-    return subprocess.run(KDF + list(args), env=env, capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(KDF + list(args), env=env, capture_output=True, text=True,
+                          timeout=timeout)
 
 
-TRUTH = {1.5: (2.0, 0.4), 3.0: (0.7, -2.0)}  # order: (amplitude rad/s, phase rad) of write_bag's signal
+# order: (amplitude rad/s, phase rad) of write_bag's signal
+TRUTH = {1.5: (2.0, 0.4), 3.0: (0.7, -2.0)}
 
 
 def write_bag(path, storage, wrap=None, seconds=3.0, rate=2000.0):
@@ -91,10 +94,12 @@ def write_bag(path, storage, wrap=None, seconds=3.0, rate=2000.0):
     value = speed + sum(a * np.cos(k * angle + p) for k, (a, p) in TRUTH.items())
     position = np.mod(angle, wrap) if wrap else angle
     with Writer(path, version=9, storage_plugin=storage) as writer:
-        connection = writer.add_connection('/joint_states', JointState.__msgtype__, typestore=store)
-        for ti, pos, vel in zip(t, position, value):
+        connection = writer.add_connection('/joint_states', JointState.__msgtype__,
+                                           typestore=store)
+        for ti, pos, vel in zip(t, position, value, strict=True):
             ns = int(round(ti * 1e9)) + 1
-            msg = JointState(header=Header(stamp=Time(sec=ns // 10 ** 9, nanosec=ns % 10 ** 9), frame_id=''),
+            stamp = Time(sec=ns // 10 ** 9, nanosec=ns % 10 ** 9)
+            msg = JointState(header=Header(stamp=stamp, frame_id=''),
                              name=['crankshaft', 'gearbox_input'], position=np.array([pos, pos]),
                              velocity=np.array([vel, speed[0]]), effort=np.array([0.0, 0.0]))
             writer.write(connection, ns, store.serialize_cdr(msg, JointState.__msgtype__))

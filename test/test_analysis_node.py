@@ -17,7 +17,8 @@ from kdf_sim.ros.messages import time_msg
 
 @pytest.fixture
 def graph(ros_context):
-    analysis = AnalysisNode(context=ros_context, parameter_overrides=[Parameter('min_speed_rpm', value=500.0)])
+    analysis = AnalysisNode(context=ros_context,
+                            parameter_overrides=[Parameter('min_speed_rpm', value=500.0)])
     probe = Node('kdf_test_feeder', context=ros_context)
     probe.tracks, probe.diagnostics = [], []
     probe.create_subscription(OrderTrack, 'order_tracks', probe.tracks.append, 1000)
@@ -28,8 +29,9 @@ def graph(ros_context):
 
 
 def feed(executor, probe, t, angle, value):
-    for ti, ai, xi in zip(t, angle, value):
-        msg = JointState(name=['crankshaft'], position=[float(ai)], velocity=[float(xi)], effort=[0.0])
+    for ti, ai, xi in zip(t, angle, value, strict=True):
+        msg = JointState(name=['crankshaft'], position=[float(ai)], velocity=[float(xi)],
+                         effort=[0.0])
         msg.header.stamp = time_msg(int(round(ti * 1e9)))
         probe.joints.publish(msg)
         executor.spin_once(timeout_sec=0)

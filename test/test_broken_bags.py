@@ -23,9 +23,11 @@ def unknown_type_bag(path):
     store.register(get_types_from_msg('float64 value', 'nowhere_msgs/msg/Thing'))
     Thing = store.types['nowhere_msgs/msg/Thing']
     with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        connection = writer.add_connection('/joint_states', 'nowhere_msgs/msg/Thing', typestore=store)
+        connection = writer.add_connection('/joint_states', 'nowhere_msgs/msg/Thing',
+                                           typestore=store)
         for i in range(10):
-            writer.write(connection, i + 1, store.serialize_cdr(Thing(value=float(i)), 'nowhere_msgs/msg/Thing'))
+            writer.write(connection, i + 1,
+                         store.serialize_cdr(Thing(value=float(i)), 'nowhere_msgs/msg/Thing'))
     return path
 
 
@@ -56,7 +58,8 @@ def broken(tmp_path_factory):
     return bags
 
 
-@pytest.mark.parametrize('kind', ['no_metadata', 'empty', 'truncated', 'unknown_type', 'silent_topic', 'missing'])
+@pytest.mark.parametrize('kind', ['no_metadata', 'empty', 'truncated', 'unknown_type',
+                                  'silent_topic', 'missing'])
 @pytest.mark.parametrize('command', sorted(COMMANDS))
 def test_a_broken_bag_is_one_line_and_exit_2(broken, tmp_path, command, kind):
     args = [a.format(bag=broken[kind], tmp=tmp_path) for a in COMMANDS[command]]
@@ -64,4 +67,5 @@ def test_a_broken_bag_is_one_line_and_exit_2(broken, tmp_path, command, kind):
     assert result.returncode == 2, (result.stdout, result.stderr)
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and 'Traceback' not in result.stderr, result.stderr
-    assert 'error' in lines[0] and ('BAG' in lines[0] or '--topic' in lines[0] or '--joint' in lines[0]), lines[0]
+    assert 'error' in lines[0], lines[0]
+    assert 'BAG' in lines[0] or '--topic' in lines[0] or '--joint' in lines[0], lines[0]

@@ -31,14 +31,16 @@ def test_bad_input_gives_one_line_and_exit_2(args, field, ros_domain, tmp_path):
 
 
 def test_run_prints_one_json_summary(ros_domain, tmp_path):
-    result = run_kdf(['run', '--json', '--no-progress', '--no-baseline', '--out', str(tmp_path / 'out'),
-                      '--ros-args', '-p', 'kdf_sim:duration:=1.5'], ros_domain, tmp_path)
+    result = run_kdf(['run', '--json', '--no-progress', '--no-baseline', '--out',
+                      str(tmp_path / 'out'), '--ros-args', '-p', 'kdf_sim:duration:=1.5'],
+                     ros_domain, tmp_path)
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout)
     assert summary['sim_time_s'] == pytest.approx(1.5)
     assert summary['messages']['joint_states'] == 1501
     assert summary['messages']['actuator_command'] == 1501
-    assert summary['main_order'] == 1.5 and len(summary['speed_rpm']) == len(summary['crank_main_order_rpm']) > 5
+    assert summary['main_order'] == 1.5
+    assert len(summary['speed_rpm']) == len(summary['crank_main_order_rpm']) > 5
     assert summary['control_mode'] == 'lookup' and (tmp_path / 'out' / 'kdf_table.yaml').is_file()
 
 
@@ -47,8 +49,9 @@ def test_run_takes_a_ros_parameter_file_for_every_node(ros_domain, tmp_path):
     params.write_text(
         'kdf_sim:\n  ros__parameters:\n    duration: 0.5\n    publish_rate: 2000.0\n'
         'kdf_analysis:\n  ros__parameters:\n    orders: [1.5, 4.5]\n    hop_angle: 3.14159\n')
-    result = run_kdf(['run', '--json', '--no-progress', '--no-baseline', '--out', str(tmp_path / 'out'),
-                      '--ros-args', '--params-file', str(params)], ros_domain, tmp_path)
+    result = run_kdf(['run', '--json', '--no-progress', '--no-baseline', '--out',
+                      str(tmp_path / 'out'), '--ros-args', '--params-file', str(params)],
+                     ros_domain, tmp_path)
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout)
     assert summary['messages']['joint_states'] == 1001  # 0.5 s at 2 kHz, and the initial sample
@@ -72,9 +75,11 @@ def test_transfer_on_the_documented_config(tmp_path):
     assert result.returncode == 0, result.stderr
     out = json.loads(result.stdout)
     assert out['feasible'] is True
-    # Small-amplitude closed form: psi - phi = A / (I Omega^2 n^2) sin(...), peak to peak twice that.
+    # Small-amplitude closed form: psi - phi = A / (I Omega^2 n^2) sin(...), peak to peak twice
+    # that.
     omega = 1700 * 3.141592653589793 / 30
-    assert out['psi_minus_phi_pp_rad'] == pytest.approx(2 * 200.0 / (0.1 * omega ** 2 * 1.5 ** 2), rel=2e-3)
+    assert out['psi_minus_phi_pp_rad'] == pytest.approx(2 * 200.0 / (0.1 * omega ** 2 * 1.5 ** 2),
+                                                        rel=2e-3)
     assert out['C1'] == pytest.approx(1.0, abs=2e-3)
     assert out['relative_acceleration_max_rad_s2'] == pytest.approx(200.0 / 0.1, rel=0.05)
     assert plot.stat().st_size > 10000
@@ -107,7 +112,8 @@ def test_transfer_reports_an_infeasible_demand(tmp_path):
 
 def test_transfer_for_an_engine_at_an_operating_point(tmp_path):
     config = tmp_path / 'transfer.yaml'
-    config.write_text('transfer: {inertia: 0.08, speed_rpm: 2000, engine: i3_1l0_turbo, load: 1.0}\n')
+    config.write_text('transfer: {inertia: 0.08, speed_rpm: 2000, engine: i3_1l0_turbo, '
+                      'load: 1.0}\n')
     out = json.loads(run_kdf(['transfer', '--config', str(config), '--json']).stdout)
     assert out['feasible'] and out['torque_source'] == 'i3_1l0_turbo'
     assert out['period_rad'] == pytest.approx(4 * 3.141592653589793 / 3)
@@ -121,14 +127,16 @@ def test_synth_fits_and_reports_active_bounds(tmp_path):
     out = json.loads(result.stdout)
     assert out['active_bounds'] == {'eccentricity': 'upper'}
     assert out['values']['eccentricity'] == pytest.approx(out['eccentricity_max'])
-    config.write_text('synth:\n  engine: i3_1l0_turbo\n  speed_rpm: 2500\n  load: 0.5\n  free: {bore: [0, 1]}\n')
+    config.write_text('synth:\n  engine: i3_1l0_turbo\n  speed_rpm: 2500\n  load: 0.5\n'
+                      '  free: {bore: [0, 1]}\n')
     result = run_kdf(['synth', '--config', str(config)])
     assert result.returncode == 2 and 'synth.free.bore' in result.stderr
 
 
 def test_table_writes_the_file_and_the_maps(tmp_path):
     config = tmp_path / 'table.yaml'
-    config.write_text('table:\n  speed_rpm: {start: 800, stop: 3200, count: 6}\n  load: [0.0, 0.5, 1.0]\n')
+    config.write_text('table:\n  speed_rpm: {start: 800, stop: 3200, count: 6}\n'
+                      '  load: [0.0, 0.5, 1.0]\n')
     output = tmp_path / 'out.yaml'
     result = run_kdf(['table', '--config', str(config), '--output', str(output), '--json'])
     assert result.returncode == 0, result.stderr
@@ -149,4 +157,5 @@ def test_bench_prints_one_table_of_figures():
     names = [row['name'] for row in out['rows']]
     assert any('transfer' in n for n in names) and any('lookup table' in n for n in names)
     for row in out['rows']:
-        assert row['figure'] >= 0 and row['unit'] and row['target']  # a count of lost messages may be 0
+        # A count of lost messages may be 0.
+        assert row['figure'] >= 0 and row['unit'] and row['target']

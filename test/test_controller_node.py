@@ -42,7 +42,8 @@ def rig(ros_context):
     control = ControlNode(context=ros_context, parameter_overrides=[
         Parameter('mode', value='fixed'), Parameter('fixed.eccentricity', value=E0),
         Parameter('fixed.phase', value=0.4), Parameter('limits.eccentricity_rate', value=0.1),
-        Parameter('watchdog.timeout', value=TIMEOUT), Parameter('watchdog.fallback_rate', value=RATE)])
+        Parameter('watchdog.timeout', value=TIMEOUT),
+        Parameter('watchdog.fallback_rate', value=RATE)])
     engine = FakeEngine(ros_context)
     with executor_with(ros_context, control, engine) as executor:
         yield executor, control, engine
@@ -51,7 +52,8 @@ def rig(ros_context):
 def run(executor, engine, start_ms, stop_ms, with_state):
     for k in range(start_ms, stop_ms):
         engine.step(k * 1_000_000, with_state)
-        deadline = time.monotonic() + 1e-3  # about real time: the watchdog checks on the wall clock
+        # About real time: the watchdog checks on the wall clock.
+        deadline = time.monotonic() + 1e-3
         while time.monotonic() < deadline:
             executor.spin_once(timeout_sec=2e-4)
 
@@ -66,7 +68,8 @@ def test_stale_input_falls_back_to_zero_within_the_stated_time_and_resumes(rig):
     fallback = [c for c in engine.commands if c.mode == ActuatorCommand.MODE_FALLBACK]
     assert fallback, 'no fall-back command'
     zero = next(c for c in fallback if c.eccentricity == 0.0)
-    # Stated time: the timeout, then the ramp from E0 at the fall-back rate (plus one watchdog tick).
+    # Stated time: the timeout, then the ramp from E0 at the fall-back rate (plus one watchdog
+    # tick).
     assert (stamp_ns(zero.header.stamp) - last_input_ns) * 1e-9 <= TIMEOUT + E0 / RATE + 0.02
     assert (stamp_ns(fallback[0].header.stamp) - last_input_ns) * 1e-9 >= TIMEOUT
     assert any('stale' in s.message for d in engine.diagnostics for s in d.status)
@@ -88,7 +91,8 @@ def test_invalid_inputs_are_rejected_and_reported(rig):
     assert spin_until(executor, lambda: control.rejected_inputs == 3, timeout=5)
     spin_until(executor, lambda: False, timeout=0.005)  # less than the watchdog's timeout
     # None of them was answered; the last safe command stands; each was reported.
-    assert len(engine.commands) == answered and engine.commands[-1].eccentricity == pytest.approx(E0)
+    assert (len(engine.commands) == answered
+            and engine.commands[-1].eccentricity == pytest.approx(E0))
     rejected = [s for d in engine.diagnostics for s in d.status if 'rejected' in s.message]
     assert len(rejected) == 3 and all(s.level == s.ERROR for s in rejected)
 
@@ -100,7 +104,8 @@ def test_bad_parameter_updates_are_refused_with_a_reason_and_the_old_value_kept(
                                 ('fixed.eccentricity', 5.0, 'out of range')):
         result = control.set_parameters([Parameter(name, value=value)])[0]
         assert not result.successful and reason in result.reason
-    assert control.params['mode'] == 'fixed' and control.get_parameter('fixed.eccentricity').value == E0
+    assert (control.params['mode'] == 'fixed'
+            and control.get_parameter('fixed.eccentricity').value == E0)
     assert control.set_parameters([Parameter('mode', value='off')])[0].successful
     assert control.params['mode'] == 'off'
 
@@ -120,7 +125,8 @@ def test_a_new_controller_takes_over_from_the_actuators_state(rig):
     run(executor, engine, 20, 40, True)
     first = engine.commands[0]
     # One millisecond of the rate limits (0.1 m/s, 2 rad/s) away from the actuators' state.
-    assert first.eccentricity == pytest.approx(0.002, abs=1e-12) and first.phase == pytest.approx(-0.3)
+    assert (first.eccentricity == pytest.approx(0.002, abs=1e-12)
+            and first.phase == pytest.approx(-0.3))
     assert engine.commands[1].eccentricity == pytest.approx(0.002 + 1e-4)
     assert spin_until(executor, lambda: control.takeover is None, timeout=5)  # unsubscribed
 
@@ -132,15 +138,17 @@ def test_without_a_state_of_the_actuators_the_controller_answers_at_once(rig):
     assert engine.commands[0].eccentricity == 0.0
 
 
-@pytest.mark.parametrize('e, phase', [(math.nan, 0.0), (0.002, math.inf), (-0.001, 0.0), (3.0, 0.0), (0.002, 10.0)],
+@pytest.mark.parametrize('e, phase', [(math.nan, 0.0), (0.002, math.inf), (-0.001, 0.0),
+                                      (3.0, 0.0), (0.002, 10.0)],
                          ids=['e NaN', 'phase inf', 'e negative', 'e 3 (mm as m)', 'phase 10 rad'])
 def test_a_malformed_actuator_state_is_not_taken_over(e, phase, rig):
     executor, control, engine = rig
     actuators = engine.create_publisher(ActuatorState, 'actuator_state', 10)
     assert spin_until(executor, lambda: control.count_publishers('actuator_state') == 1, timeout=5)
     actuators.publish(ActuatorState(eccentricity=e, phase=phase))
-    assert spin_until(executor, lambda: any('actuator_state rejected' in s.message for d in engine.diagnostics
-                                            for s in d.status), timeout=5)
+    assert spin_until(executor, lambda: any('actuator_state rejected' in s.message
+                                            for d in engine.diagnostics for s in d.status),
+                      timeout=5)
     assert not control.taken_over and control.shaper.eccentricity == 0.0
     actuators.publish(ActuatorState(eccentricity=0.001, phase=0.2))  # a valid one after it
     assert spin_until(executor, lambda: control.taken_over, timeout=5)

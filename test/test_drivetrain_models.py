@@ -24,11 +24,15 @@ def chain(speed):
     return build_crankshaft_chain(builtin_engine('mendes2008_6cyl'), speed)
 
 
-@pytest.mark.parametrize('device, load_side', [(d, 'dyno') for d in DEVICES] + [('kdf', 'vehicle'), ('chain', 'dyno')])
+@pytest.mark.parametrize('device, load_side', [(d, 'dyno') for d in DEVICES]
+                         + [('kdf', 'vehicle'), ('chain', 'dyno')])
 def test_energy_balance_closes(device, load_side):
     # Stored (kinetic + spring) energy gained = work of the engine + work of the load - dissipated.
     speed = 1800 * RPM
-    model = chain(speed) if device == 'chain' else build_drivetrain(ENGINE, device, I3_DESIGN, load_side=load_side)
+    if device == 'chain':
+        model = chain(speed)
+    else:
+        model = build_drivetrain(ENGINE, device, I3_DESIGN, load_side=load_side)
     model.set_operating_point(speed, 1.0)
     model.set_actuators(0.002, 1.0)
     model.start(speed * 0.97)  # off the operating point: the dyno works, the springs swing
@@ -54,7 +58,8 @@ def test_free_crankshaft_follows_the_rigid_body_closed_form():
     model = build_drivetrain(ENGINE, 'smf', driveline=soft)
     speed = 2500 * RPM
     state = steady_state(model, speed, 0.0, 1.5, max_step=5e-5, max_cycles=60)
-    _, orders, amplitudes, _ = harmonic_analysis(lambda a: ENGINE.gas_torques(a, speed, 0.0).sum(axis=0),
+    _, orders, amplitudes, _ = harmonic_analysis(
+        lambda a: ENGINE.gas_torques(a, speed, 0.0).sum(axis=0),
                                                  max_order=6, points=5760)
     inertia = soft.crankshaft + soft.smf_flywheel
     expected = amplitudes[orders == 1.5][0] / (inertia * 1.5 * speed) / RPM
@@ -67,14 +72,17 @@ def test_free_crankshaft_follows_the_rigid_body_closed_form():
 def test_kdf_at_zero_eccentricity_is_a_single_mass_flywheel():
     speed = 2200 * RPM
     kdf = build_drivetrain(ENGINE, 'kdf', I3_DESIGN)
-    mechanism = dynamics(I3_DESIGN.geometry, I3_DESIGN.masses, 0.0, 0.0, np.array([0.0])).inertia[0]
+    mechanism = dynamics(I3_DESIGN.geometry, I3_DESIGN.masses, 0.0, 0.0,
+                         np.array([0.0])).inertia[0]
     d = Driveline()
-    smf = build_drivetrain(ENGINE, 'smf', driveline=Driveline(smf_flywheel=d.kdf_carrier + mechanism))
+    smf = build_drivetrain(ENGINE, 'smf',
+                           driveline=Driveline(smf_flywheel=d.kdf_carrier + mechanism))
     a = steady_state(kdf, speed, 1.0, 1.5, eccentricity=0.0, tolerance=1e-10, max_cycles=1000)
     b = steady_state(smf, speed, 1.0, 1.5, tolerance=1e-10, max_cycles=1000)
     assert a.converged and b.converged
     for name in ('crankshaft', 'gearbox_input'):
-        assert a.main_order_speed_rpm[name] == pytest.approx(b.main_order_speed_rpm[name], rel=1e-6)
+        assert a.main_order_speed_rpm[name] == pytest.approx(b.main_order_speed_rpm[name],
+                                                             rel=1e-6)
 
 
 @pytest.mark.parametrize('speed_rpm, load', [(2000, 1.0), (3000, 0.5), (1400, 0.3)])
@@ -85,10 +93,12 @@ def test_kdf_with_synthesised_settings_cancels_the_main_order(speed_rpm, load):
     assert not fit.active_bounds
     model = build_drivetrain(ENGINE, 'kdf', I3_DESIGN)
     off = steady_state(model, speed, load, 1.5, eccentricity=0.0)
-    on = steady_state(model, speed, load, 1.5, eccentricity=fit.values['eccentricity'], phase=fit.values['phase'])
+    on = steady_state(model, speed, load, 1.5, eccentricity=fit.values['eccentricity'],
+                      phase=fit.values['phase'])
     # The paper: at this setting the main order of the crankshaft vibration vanishes.
     assert on.main_order_speed_rpm['crankshaft'] < 0.1 * off.main_order_speed_rpm['crankshaft']
-    assert on.main_order_speed_rpm['gearbox_input'] < 0.1 * off.main_order_speed_rpm['gearbox_input']
+    gearbox = 'gearbox_input'
+    assert on.main_order_speed_rpm[gearbox] < 0.1 * off.main_order_speed_rpm[gearbox]
 
 
 def test_centrifugal_pendulum_oscillates_at_its_tuning_order():
@@ -123,3 +133,22 @@ def test_linear_modes_of_a_pendulum_follow_its_order_with_speed():
         frequencies, _ = linear_modes(model, speed=speed)
         assert frequencies * 2 * np.pi == pytest.approx([np.sqrt(0.09 / 0.04) * speed], rel=1e-6)
     assert linear_modes(model)[0].size == 0
+
+
+def test_the_oscillating_masses_are_the_engines_not_the_kdfs():
+    # The same crankshaft state in an SMF and a KDF drivetrain: the engine's inertia torque is
+    # the same in both; the KDF's own is reported apart.
+    speed, acceleration = 2000 * RPM, 300.0
+    torques = {}
+    for device in ('smf', 'kdf'):
+        model = build_drivetrain(ENGINE, device, I3_DESIGN)
+        model.set_operating_point(speed, 1.0)
+        model.set_actuators(0.002, 0.3)
+        model.start(speed)
+        crank = model.index('crankshaft')
+        model.y[crank] = 0.7
+        torques[device] = (model.mass_torque(crank, acceleration),
+                           model.compensation_torque(acceleration))
+    assert torques['kdf'][0] == pytest.approx(torques['smf'][0], rel=1e-12)
+    assert torques['smf'][0] != 0.0 and np.isnan(torques['smf'][1])
+    assert np.isfinite(torques['kdf'][1]) and torques['kdf'][1] != 0.0

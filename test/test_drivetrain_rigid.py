@@ -34,5 +34,34 @@ def test_energy_balance_closes_under_a_harmonic_torque():
     work, load, dissipated = model.energy_accounts()
     stored = model.kinetic_energy() + model.potential_energy()
     assert work == pytest.approx(120.0 * 1.0 * speed, rel=0.01)  # mean power of the mean torque
-    assert stored - stored0 == pytest.approx(work + load - dissipated, abs=1e-7 * (abs(work) + abs(load)))
+    assert stored - stored0 == pytest.approx(work + load - dissipated,
+                                             abs=1e-7 * (abs(work) + abs(load)))
     assert math.isfinite(stored)
+
+
+def test_the_model_reports_its_torques_against_closed_forms():
+    engine = HarmonicTorque(120.0, [(1.5, 300.0, 0.4)])
+    model = build_drivetrain(engine, 'smf')
+    speed, load = 1500 * RPM, 0.8
+    model.set_operating_point(speed, load)
+    model.start(speed)
+    crank, gearbox = model.index('crankshaft'), model.index('gearbox_input')
+    model.y[crank] = 1.3
+    model.y[model.n + crank] = speed + 2.0
+    # The gas torque is the engine's at the crank angle (tabulated on 2880 points).
+    assert model.gas_torque(crank) == pytest.approx(engine.torque(1.3, load=load), abs=5e-3)
+    assert model.gas_torque(gearbox) == 0.0
+    # A harmonic torque has no oscillating masses, and an SMF no KDF.
+    assert model.mass_torque(crank, 50.0) == 0.0
+    assert math.isnan(model.compensation_torque(50.0))
+    # The clutch damper: stiffness times twist plus damping times its rate.
+    d = Driveline()
+    clutch = model.spring_into(gearbox)
+    twist = model.y[crank] - model.y[gearbox]
+    rate = model.speed(crank) - model.speed(gearbox)
+    assert model.spring_torque(clutch) == pytest.approx(d.clutch_stiffness * twist
+                                                        + d.clutch_damping * rate, rel=1e-12)
+    # The dyno at its reference speed with its integrator at 0 takes the mean torque.
+    assert model.dyno_torque() == pytest.approx(model.mean_torque(load)) == 120.0 * load
+    vehicle = build_drivetrain(engine, 'smf', load_side='vehicle')
+    assert math.isnan(vehicle.dyno_torque())

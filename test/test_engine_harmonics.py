@@ -27,7 +27,8 @@ def test_period_is_that_of_the_fundamental(orders, period):
 
 
 def test_config_form_and_its_errors():
-    engine = HarmonicTorque.from_config({'mean': 0.0, 'harmonics': [{'order': 1.5, 'amplitude': 200.0}]})
+    engine = HarmonicTorque.from_config({'mean': 0.0,
+                                         'harmonics': [{'order': 1.5, 'amplitude': 200.0}]})
     assert engine.harmonics == [(1.5, 200.0, 0.0)]
     with pytest.raises(InputError) as error:
         HarmonicTorque.from_config({'mean': 0.0, 'harmonics': [{'order': -1, 'amplitude': 1.0}]})
@@ -37,12 +38,13 @@ def test_config_form_and_its_errors():
 
 
 def test_harmonic_analysis_recovers_orders_amplitudes_and_phases():
-    engine = HarmonicTorque(120.0, [(0.5, 10.0, 0.2), (1.5, 300.0, -0.7), (3.0, 80.0, 2.5), (7.5, 5.0, -3.0)])
+    engine = HarmonicTorque(120.0, [(0.5, 10.0, 0.2), (1.5, 300.0, -0.7), (3.0, 80.0, 2.5),
+                                    (7.5, 5.0, -3.0)])
     mean, orders, amplitudes, phases = harmonic_analysis(engine.torque, max_order=8.0)
     assert mean == pytest.approx(120.0)
     assert list(orders) == [k / 2 for k in range(1, 17)]
     expected = {0.5: (10.0, 0.2), 1.5: (300.0, -0.7), 3.0: (80.0, 2.5), 7.5: (5.0, -3.0)}
-    for order, amplitude, phase in zip(orders, amplitudes, phases):
+    for order, amplitude, phase in zip(orders, amplitudes, phases, strict=True):
         want_amplitude, want_phase = expected.get(order, (0.0, None))
         assert amplitude == pytest.approx(want_amplitude, abs=1e-9)
         if want_phase is not None:

@@ -1,11 +1,12 @@
 """Engine excitation: slider crank, oscillating masses, firing order, cylinder pressure,
 against closed forms and the first law."""
 import math
+from functools import partial
 
 import numpy as np
 import pytest
 
-from kdf_sim.common.units import CYCLE, RPM
+from kdf_sim.common.units import CYCLE, DEG, RPM
 from kdf_sim.common.validation import InputError
 from kdf_sim.models.engine import SliderCrankEngine, harmonic_analysis
 from kdf_sim.models.engines import ENGINES, builtin_engine
@@ -18,17 +19,17 @@ from kdf_sim.models.pressure import (
     read_trace,
 )
 
-DEG = math.pi / 180
 POINTS = 5760  # a multiple of the pressure grid and of every cylinder spacing: exact cancellation
 
 
 def cylinder(rod_ratio=0.3, mass=0.5):
-    return Cylinder(bore=0.08, crank_radius=0.045, rod_length=0.045 / rod_ratio, compression_ratio=12.0,
-                    oscillating_mass=mass)
+    return Cylinder(bore=0.08, crank_radius=0.045, rod_length=0.045 / rod_ratio,
+                    compression_ratio=12.0, oscillating_mass=mass)
 
 
 def single_zone(c):
-    return SingleZonePressure(c, Wiebe(-10 * DEG, 50 * DEG), polytropic=1.33, boost=0.8e5, boost_speed=200.0)
+    return SingleZonePressure(c, Wiebe(-10 * DEG, 50 * DEG), polytropic=1.33, boost=0.8e5,
+                              boost_speed=200.0)
 
 
 def test_slider_crank_travel_and_its_analytic_derivatives():
@@ -42,8 +43,8 @@ def test_slider_crank_travel_and_its_analytic_derivatives():
 
 
 def mass_orders(engine, speed=300.0):
-    _, orders, amplitudes, _ = harmonic_analysis(lambda a: engine.mass_torques(a, speed).sum(axis=0),
-                                                 max_order=6, points=POINTS)
+    _, orders, amplitudes, _ = harmonic_analysis(
+        lambda a: engine.mass_torques(a, speed).sum(axis=0), max_order=6, points=POINTS)
     scale = engine.cylinder.oscillating_mass * engine.cylinder.crank_radius ** 2 * speed ** 2
     return orders, amplitudes / scale
 
@@ -75,8 +76,8 @@ def test_three_cylinders_have_no_mass_torque_at_the_1_5th_order_and_four_add_the
 def test_firing_order_cancels_every_order_that_is_not_a_multiple_of_the_main_order(name):
     engine = builtin_engine(name)
     for speed_rpm, load in ((1200, 1.0), (2500, 0.4)):
-        mean, orders, amplitudes, _ = harmonic_analysis(lambda a: engine.torque(a, speed_rpm * RPM, load),
-                                                        max_order=12, points=POINTS)
+        torque = partial(engine.torque, speed=speed_rpm * RPM, load=load)
+        mean, orders, amplitudes, _ = harmonic_analysis(torque, max_order=12, points=POINTS)
         multiple = np.isclose(np.mod(orders, engine.main_order), 0) | np.isclose(
             np.mod(orders, engine.main_order), engine.main_order)
         main = amplitudes[orders == engine.main_order][0]
@@ -90,7 +91,8 @@ def test_motored_compression_is_polytropic():
     # On the tabulation grid (0.25 degree), closed and before combustion: p V^kappa constant
     # to the integrator's tolerance; between grid points to that of linear interpolation.
     grid = model.alpha[(model.alpha >= CYCLE - 150 * DEG) & (model.alpha <= CYCLE - 15 * DEG)]
-    for alpha, tolerance in ((grid, 1e-8), (np.linspace(grid[0], grid[-1], 977), 2e-5)):
+    between = np.linspace(grid[0], grid[-1], 977)
+    for alpha, tolerance in ((grid, 1e-8), (between, 2e-5)):
         p = model.pressure(alpha, 100.0, 0.3)
         pv = p * c.volume(alpha)[0] ** model.polytropic
         assert np.ptp(pv) < tolerance * pv.mean()
@@ -105,13 +107,15 @@ def test_single_zone_pressure_obeys_the_first_law():
     model = single_zone(c)
     alpha = np.linspace(-150 * DEG, 130 * DEG, 200001)
     heat = 400.0
-    p = model.pressure_with_heat(alpha, 100.0, 1.0, heat) - model.pressure_with_heat(alpha, 100.0, 1.0, 0.0)
+    p = (model.pressure_with_heat(alpha, 100.0, 1.0, heat)
+         - model.pressure_with_heat(alpha, 100.0, 1.0, 0.0))
     v, dv = c.volume(alpha)
     dp = np.gradient(p, alpha)
     released = np.trapezoid((v * dp + model.polytropic * p * dv) / (model.polytropic - 1), alpha)
     burned = model.wiebe.fraction(130 * DEG) * heat
     assert released == pytest.approx(burned, rel=2e-3)
-    assert model.wiebe.fraction(model.wiebe.start + model.wiebe.duration) == pytest.approx(1 - math.exp(-5))
+    end = model.wiebe.start + model.wiebe.duration
+    assert model.wiebe.fraction(end) == pytest.approx(1 - math.exp(-5))
 
 
 def test_mean_torque_is_the_indicated_work_per_cycle_and_follows_the_full_load_curve():
@@ -121,10 +125,13 @@ def test_mean_torque_is_the_indicated_work_per_cycle_and_follows_the_full_load_c
         speed = speed_rpm * RPM
         p = engine.pressure_model.pressure(alpha, speed, 1.0)
         v, _ = engine.cylinder.volume(alpha)
-        work = np.trapezoid(p - AMBIENT, v)  # the loop integral of p dV (the crankcase term closes to 0)
-        assert engine.mean_torque(speed, 1.0) == pytest.approx(engine.cylinders * work / CYCLE, rel=1e-3)
-        assert engine.mean_torque(speed, 1.0) == pytest.approx(engine.full_load_torque(speed), rel=1e-6)
-        assert engine.mean_torque(speed, 0.5) == pytest.approx(0.5 * engine.full_load_torque(speed), rel=0.02)
+        # The loop integral of p dV (the crankcase term closes to 0).
+        work = np.trapezoid(p - AMBIENT, v)
+        full = engine.full_load_torque(speed)
+        assert engine.mean_torque(speed, 1.0) == pytest.approx(engine.cylinders * work / CYCLE,
+                                                               rel=1e-3)
+        assert engine.mean_torque(speed, 1.0) == pytest.approx(full, rel=1e-6)
+        assert engine.mean_torque(speed, 0.5) == pytest.approx(0.5 * full, rel=0.02)
 
 
 def test_measured_trace_of_the_6_cylinder_is_read_and_scaled_by_its_peak_curve():
@@ -134,7 +141,8 @@ def test_measured_trace_of_the_6_cylinder_is_read_and_scaled_by_its_peak_curve()
     for speed_rpm, peak_mpa in ((1000, 14.28), (2551, 5.9)):
         p = model.pressure(alpha, speed_rpm * RPM, 1.0)
         assert p.max() / 1e6 == pytest.approx(peak_mpa, rel=0.02)
-        assert alpha[np.argmax(p)] / DEG == pytest.approx(8.0, abs=3.0)  # peak just after firing TDC
+        # The peak just after firing TDC.
+        assert alpha[np.argmax(p)] / DEG == pytest.approx(8.0, abs=3.0)
     # Below full load the compression is kept and the combustion part shrinks.
     full, half = model.pressure(alpha, 1700 * RPM, 1.0), model.pressure(alpha, 1700 * RPM, 0.5)
     assert np.all(half <= full + 1e-9) and half.max() < full.max()

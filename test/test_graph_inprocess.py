@@ -1,6 +1,7 @@
 """The whole graph in one process on one executor: every documented topic flows with
 its type and with sim-time stamps that increase."""
 import math
+from itertools import pairwise
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -19,7 +20,8 @@ from kdf_sim.ros.messages import stamp_ns
 DOCUMENTED = {
     '/clock': Clock, 'joint_states': JointState, 'engine_state': EngineState,
     'drivetrain_torques': DrivetrainTorques, 'actuator_state': ActuatorState,
-    'actuator_command': ActuatorCommand, 'order_tracks': OrderTrack, '/diagnostics': DiagnosticArray,
+    'actuator_command': ActuatorCommand, 'order_tracks': OrderTrack,
+    '/diagnostics': DiagnosticArray,
 }
 
 
@@ -46,7 +48,8 @@ def graph(ros_context):
         Parameter('mode', value='fixed'), Parameter('fixed.eccentricity', value=0.002),
         Parameter('fixed.phase', value=0.5)])
     probe = Probe(context=ros_context)
-    with executor_with(ros_context, sim, control, AnalysisNode(context=ros_context), probe) as executor:
+    analysis = AnalysisNode(context=ros_context)
+    with executor_with(ros_context, sim, control, analysis, probe) as executor:
         yield executor, sim, probe
 
 
@@ -55,23 +58,26 @@ def test_every_topic_flows_with_its_type_and_increasing_sim_time(graph):
     assert TOPICS == DOCUMENTED
     assert spin_until(executor, lambda: sim.finished, timeout=60)
     # Let the last samples through.
-    spin_until(executor, lambda: len(probe.messages['actuator_command']) == sim.steps + 1, timeout=5)
+    spin_until(executor, lambda: len(probe.messages['actuator_command']) == sim.steps + 1,
+               timeout=5)
     for topic, kind in DOCUMENTED.items():
         received = probe.messages[topic]
         assert received, f'nothing on {topic}'
         assert all(type(m) is kind for m in received), topic
         stamps = [stamp(m) for m in received]
         if topic == '/diagnostics':
-            assert all(b >= a for a, b in zip(stamps, stamps[1:])), topic
+            assert all(b >= a for a, b in pairwise(stamps)), topic
         else:
-            assert all(b > a for a, b in zip(stamps, stamps[1:])), f'{topic} stamps do not increase'
+            assert all(b > a for a, b in pairwise(stamps)), f'{topic} stamps do not increase'
     # Lockstep at 1 kHz for 1 s: 1001 samples on every sim topic, none lost in-process.
-    for topic in ('/clock', 'joint_states', 'engine_state', 'drivetrain_torques', 'actuator_state'):
+    for topic in ('/clock', 'joint_states', 'engine_state', 'drivetrain_torques',
+                  'actuator_state'):
         assert len(probe.messages[topic]) == sim.steps + 1 == 1001, topic
         assert stamp(probe.messages[topic][-1]) == 1_000_000_000
     # Every engine-state sample was answered by a command that names it.
     commands = probe.messages['actuator_command']
-    assert [stamp_ns(c.input_stamp) for c in commands] == [stamp(m) for m in probe.messages['engine_state']]
+    assert ([stamp_ns(c.input_stamp) for c in commands]
+            == [stamp(m) for m in probe.messages['engine_state']])
     assert all(c.mode == ActuatorCommand.MODE_FIXED for c in commands)
 
 
@@ -100,7 +106,8 @@ def test_a_bad_command_is_rejected_and_the_sim_keeps_running(graph, ros_context)
     publisher.publish(ActuatorCommand(mode=ActuatorCommand.MODE_FIXED, eccentricity=1.0))
     assert spin_until(executor, lambda: sim.rejected_commands >= 2, timeout=10)
     assert math.isfinite(sim.eccentricity.command) and before <= sim.eccentricity.command <= 0.002
-    assert spin_until(executor, lambda: any('rejected' in s.message for d in probe.messages['/diagnostics']
+    assert spin_until(executor, lambda: any('rejected' in s.message
+                                            for d in probe.messages['/diagnostics']
                                             for s in d.status), timeout=10)
     assert spin_until(executor, lambda: sim.finished, timeout=60)
 
@@ -108,14 +115,16 @@ def test_a_bad_command_is_rejected_and_the_sim_keeps_running(graph, ros_context)
 def test_the_operating_point_at_the_control_rate(ros_context):
     # 10 kHz samples with the operating point at 1 kHz: joint states and torques every
     # 0.1 ms, engine state, actuator state and /clock every 1 ms, each answered by a command.
-    sim = SimNode(context=ros_context, defaults={'duration': 0.2, 'publish_rate': 10000.0, 'control_rate': 1000.0})
+    sim = SimNode(context=ros_context, defaults={'duration': 0.2, 'publish_rate': 10000.0,
+                                                 'control_rate': 1000.0})
     probe = Probe(context=ros_context)
     with executor_with(ros_context, sim, ControlNode(context=ros_context), probe) as executor:
         assert spin_until(executor, lambda: sim.finished, timeout=60)
         spin_until(executor, lambda: sim.answered == 201, timeout=5)
     every = {topic: [stamp(m) for m in probe.messages[topic]] for topic in
              ('joint_states', 'drivetrain_torques', 'engine_state', 'actuator_state', '/clock')}
-    for topic, period_ns in (('joint_states', 100_000), ('drivetrain_torques', 100_000), ('engine_state', 1_000_000),
-                             ('actuator_state', 1_000_000), ('/clock', 1_000_000)):
+    for topic, period_ns in (('joint_states', 100_000), ('drivetrain_torques', 100_000),
+                             ('engine_state', 1_000_000), ('actuator_state', 1_000_000),
+                             ('/clock', 1_000_000)):
         assert every[topic] == list(range(0, 200_000_001, period_ns)), topic
     assert sim.published == 2001 and sim.controls == sim.answered == 201

@@ -2,6 +2,7 @@
 node's clean stop on SIGINT and SIGTERM."""
 import contextlib
 import signal
+from itertools import pairwise
 
 import pytest
 from rclpy.experimental import EventsExecutor
@@ -17,7 +18,8 @@ class Listener(Node):
         super().__init__('kdf_test_listener', context=context)
         self.messages = {topic: [] for topic in TOPICS}
         for topic in topics:
-            self.create_subscription(TOPICS[topic], topic, lambda m, topic=topic: self.messages[topic].append(m), 10000)
+            self.create_subscription(TOPICS[topic], topic,
+                                     lambda m, topic=topic: self.messages[topic].append(m), 10000)
 
 
 def stamp(msg, field='header'):
@@ -51,7 +53,8 @@ def listening(context, processes, topics=tuple(TOPICS)):
 
 def test_three_processes_exchange_every_topic(ros_context, ros_domain, tmp_path):
     processes = {
-        'sim': start_kdf(['node', 'sim', '--ros-args', '-p', 'real_time_factor:=2.0'], ros_domain, tmp_path),
+        'sim': start_kdf(['node', 'sim', '--ros-args', '-p', 'real_time_factor:=2.0'], ros_domain,
+                         tmp_path),
         'control': start_kdf(['node', 'control', '--ros-args', '-p', 'mode:=fixed',
                               '-p', 'fixed.eccentricity:=0.0025'], ros_domain, tmp_path),
         'analysis': start_kdf(['node', 'analysis'], ros_domain, tmp_path),
@@ -65,8 +68,9 @@ def test_three_processes_exchange_every_topic(ros_context, ros_domain, tmp_path)
         assert messages['actuator_command'][-1].mode == ActuatorCommand.MODE_FIXED
         assert spin_until(executor, lambda: messages['actuator_state'][-1].eccentricity
                           == pytest.approx(0.0025, rel=1e-3), timeout=30)
-        stamps = [m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec for m in messages['joint_states']]
-        assert all(b > a for a, b in zip(stamps, stamps[1:]))
+        stamps = [m.header.stamp.sec * 10 ** 9 + m.header.stamp.nanosec
+                  for m in messages['joint_states']]
+        assert all(b > a for a, b in pairwise(stamps))
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
@@ -91,7 +95,8 @@ def test_a_finite_sim_exits_by_itself(ros_domain, tmp_path):
     assert code == 0, err
 
 
-def test_a_sim_killed_and_restarted_the_controller_falls_back_and_resumes(ros_context, ros_domain, tmp_path):
+def test_a_sim_killed_and_restarted_the_controller_falls_back_and_resumes(ros_context, ros_domain,
+                                                                          tmp_path):
     # SIGKILL of the sim mid-run: controller and analysis keep running, the controller falls
     # back to e = 0 while its input is stale; a new sim starts at time 0 (time jumps back):
     # both follow it, the controller answering its samples again.
@@ -101,10 +106,13 @@ def test_a_sim_killed_and_restarted_the_controller_falls_back_and_resumes(ros_co
                               '-p', 'fixed.eccentricity:=0.0025'], ros_domain, tmp_path),
         'analysis': start_kdf(['node', 'analysis'], ros_domain, tmp_path),
         'sim': start_kdf(sim_args, ros_domain, tmp_path)}
-    with listening(ros_context, processes, ('actuator_command', 'order_tracks')) as (executor, messages):
+    topics = ('actuator_command', 'order_tracks')
+    with listening(ros_context, processes, topics) as (executor, messages):
         commands, tracks = messages['actuator_command'], messages['order_tracks']
-        # Long enough that the new sim's first tracks come earlier in sim time than the last old one.
-        assert spin_until(executor, lambda: commands and commands[-1].mode == ActuatorCommand.MODE_FIXED
+        # Long enough that the new sim's first tracks come earlier in sim time than the last
+        # old one.
+        assert spin_until(executor, lambda: commands
+                          and commands[-1].mode == ActuatorCommand.MODE_FIXED
                           and commands[-1].eccentricity == pytest.approx(0.0025) and tracks
                           and stamp(tracks[-1]) > 3e9, timeout=60)
         processes['sim'].send_signal(signal.SIGKILL)
@@ -121,25 +129,30 @@ def test_a_sim_killed_and_restarted_the_controller_falls_back_and_resumes(ros_co
         answered = [c for c in commands[restarted_at:] if c.mode == ActuatorCommand.MODE_FIXED]
         assert answered and stamp(answered[0], 'input_stamp') < last_stamp
         # The analysis follows the new sim back in time (its tracks start near 0 s again).
-        assert spin_until(executor, lambda: sum(stamp(t) < 3e9 for t in tracks[tracks_before:]) > 2, timeout=30)
+        assert spin_until(executor, lambda: sum(stamp(t) < 3e9 for t in tracks[tracks_before:])
+                          > 2, timeout=30)
 
 
 @pytest.mark.parametrize('name', ['control', 'analysis'])
-def test_a_node_killed_and_restarted_the_others_keep_running(name, ros_context, ros_domain, tmp_path):
+def test_a_node_killed_and_restarted_the_others_keep_running(name, ros_context, ros_domain,
+                                                             tmp_path):
     # SIGKILL of the controller: the sim keeps stepping and its actuators hold the last valid
     # command; of the analysis: the controller keeps answering every sample. Restarted, the
     # node takes up its work again (the controller from where the actuators stand).
     args = {'sim': ['node', 'sim', '--ros-args', '-p', 'real_time_factor:=1.0'],
-            'control': ['node', 'control', '--ros-args', '-p', 'mode:=fixed', '-p', 'fixed.eccentricity:=0.0025'],
+            'control': ['node', 'control', '--ros-args', '-p', 'mode:=fixed',
+                        '-p', 'fixed.eccentricity:=0.0025'],
             'analysis': ['node', 'analysis']}
     processes = {key: start_kdf(value, ros_domain, tmp_path) for key, value in args.items()}
     # Not the 1 kHz joint states, torques and clock: a listener spinning once per message lags
     # behind those (measured: by seconds, on 2 cores beside the graph).
-    with listening(ros_context, processes, ('actuator_command', 'actuator_state', 'order_tracks')) as (
-            executor, messages):
-        commands, tracks, states = messages['actuator_command'], messages['order_tracks'], messages['actuator_state']
+    topics = ('actuator_command', 'actuator_state', 'order_tracks')
+    with listening(ros_context, processes, topics) as (executor, messages):
+        commands, tracks = messages['actuator_command'], messages['order_tracks']
+        states = messages['actuator_state']
         assert spin_until(executor, lambda: commands and states
-                          and states[-1].eccentricity == pytest.approx(0.0025, rel=1e-3) and len(tracks) > 2, timeout=60)
+                          and states[-1].eccentricity == pytest.approx(0.0025, rel=1e-3)
+                          and len(tracks) > 2, timeout=60)
         processes[name].send_signal(signal.SIGKILL)
         processes[name].wait(timeout=20)
         # Judged by sim-time stamps, not by counts: this listener may lag the graph by a while.
@@ -168,6 +181,9 @@ def test_a_node_killed_and_restarted_the_others_keep_running(name, ros_context, 
             assert min(s.eccentricity for s in states if stamp(s) > last_sample) > 0.0024
             assert commands[-1].eccentricity == pytest.approx(0.0025)
         else:
-            # A restarted process can take long to be discovered (measured: 0.1-3.7 s, once over 60 s).
-            assert spin_until(executor, lambda: sum(stamp(t) > last_sample for t in tracks[-10:]) > 2, timeout=120), \
-                f'{len(tracks)} tracks, the last at {stamp(tracks[-1]) * 1e-9:.3f} s, samples at {stamp(states[-1]) * 1e-9:.3f} s'
+            # A restarted process can take long to be discovered (measured: 0.1-3.7 s, once
+            # over 60 s).
+            assert spin_until(executor, lambda: sum(stamp(t) > last_sample for t in tracks[-10:])
+                              > 2, timeout=120), \
+                (f'{len(tracks)} tracks, the last at {stamp(tracks[-1]) * 1e-9:.3f} s, '
+                 f'samples at {stamp(states[-1]) * 1e-9:.3f} s')

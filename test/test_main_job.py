@@ -10,7 +10,8 @@ def test_run_up_with_control_is_at_least_20_db_below_e_0(ros_domain, tmp_path):
     config.write_text('run:\n  profile: {time: [0.0, 1.0, 5.0], speed_rpm: [1800, 1800, 3600], '
                       'load: [1.0, 1.0, 1.0]}\n')
     out = tmp_path / 'out'
-    result = run_kdf(['run', '--config', str(config), '--json', '--out', str(out)], ros_domain, tmp_path)
+    result = run_kdf(['run', '--config', str(config), '--json', '--out', str(out)], ros_domain,
+                     tmp_path)
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout)
     assert summary['control_mode'] == 'lookup' and summary['baseline']['control_mode'] == 'off'
@@ -18,4 +19,5 @@ def test_run_up_with_control_is_at_least_20_db_below_e_0(ros_domain, tmp_path):
     assert 1600 < low < 1900 and high == 3600
     assert summary['reduction_db'] > 20.0
     assert (out / 'kdf_runup.png').stat().st_size > 10000
-    assert 'kdf run (KDF scheduled)' in result.stderr and 'kdf run (e = 0)' in result.stderr  # progress
+    # The progress of both runs.
+    assert 'kdf run (KDF scheduled)' in result.stderr and 'kdf run (e = 0)' in result.stderr

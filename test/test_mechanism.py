@@ -47,8 +47,9 @@ def test_analytic_derivatives_match_finite_differences():
     k = kinematics(GEOMETRY, 0.006, 0.4, PHI)
     h = PHI[1] - PHI[0]
     inner = slice(2, -2)
-    for value, derivative in ((k.psi, k.dpsi), (k.dpsi, k.ddpsi), (k.c, k.dc), (k.dc, k.ddc), (k.d, k.dd),
-                              (np.unwrap(k.rod_angle), k.drod_angle), (k.drod_angle, k.ddrod_angle)):
+    pairs = ((k.psi, k.dpsi), (k.dpsi, k.ddpsi), (k.c, k.dc), (k.dc, k.ddc), (k.d, k.dd),
+             (np.unwrap(k.rod_angle), k.drod_angle), (k.drod_angle, k.ddrod_angle))
+    for value, derivative in pairs:
         numeric = np.gradient(value, h)
         scale = np.max(np.abs(derivative))
         assert np.max(np.abs(numeric[inner] - derivative[inner])) < 1e-6 * scale
@@ -61,9 +62,9 @@ def test_analytic_derivatives_match_finite_differences():
 
 def test_small_eccentricity_amplitude_matches_the_first_order_closed_form():
     # psi - phi = const + e (sin chi / k + B'(k) cos chi) + O(e^2), B(rho) the arccos term.
-    a, l, kk = GEOMETRY.crank_radius, GEOMETRY.rod_length, GEOMETRY.carrier
-    u = (a * a + kk * kk - l * l) / (2 * a * kk)
-    dbeta = -(1 / (2 * a) - (a * a - l * l) / (2 * a * kk ** 2)) / math.sqrt(1 - u * u)
+    a, rod, kk = GEOMETRY.crank_radius, GEOMETRY.rod_length, GEOMETRY.carrier
+    u = (a * a + kk * kk - rod * rod) / (2 * a * kk)
+    dbeta = -(1 / (2 * a) - (a * a - rod * rod) / (2 * a * kk ** 2)) / math.sqrt(1 - u * u)
     errors = []
     for e in (0.0005, 0.001, 0.002):
         amplitude = np.ptp(kinematics(GEOMETRY, e, 0.0, PHI).psi - PHI) / 2

@@ -18,18 +18,22 @@ def test_flywheel_alone_gives_the_paper_compensation_torque():
     speed = 1700 * math.pi / 30
     d = dynamics(GEOMETRY, Masses(flywheel=0.12), 0.005, 0.3, PHI)
     k = d.kinematics
-    assert np.allclose(d.drive_torque(speed), 0.12 * k.dpsi * k.ddpsi * speed ** 2, rtol=1e-12, atol=1e-9)
+    assert np.allclose(d.drive_torque(speed), 0.12 * k.dpsi * k.ddpsi * speed ** 2, rtol=1e-12,
+                       atol=1e-9)
     # eq. 2 with an acceleration: I psi'^2 phiddot + I psi' psi'' phidot^2.
-    assert np.allclose(d.drive_torque(speed, 50.0), 0.12 * (k.dpsi ** 2 * 50.0 + k.dpsi * k.ddpsi * speed ** 2))
+    assert np.allclose(d.drive_torque(speed, 50.0),
+                       0.12 * (k.dpsi ** 2 * 50.0 + k.dpsi * k.ddpsi * speed ** 2))
 
 
 def test_reduced_inertia_is_twice_the_kinetic_energy_of_all_bodies():
-    # Bodies moved in time at uniform crank speed, their velocities by central differences in time.
+    # Bodies moved in time at uniform crank speed, their velocities by central differences in
+    # time.
     speed, dt = 200.0, 1e-7
     t = PHI / speed
     e, beta = 0.006, 0.4
     d = dynamics(GEOMETRY, MASSES, e, beta, PHI)
-    ahead, behind = kinematics(GEOMETRY, e, beta, PHI + speed * dt), kinematics(GEOMETRY, e, beta, PHI - speed * dt)
+    ahead = kinematics(GEOMETRY, e, beta, PHI + speed * dt)
+    behind = kinematics(GEOMETRY, e, beta, PHI - speed * dt)
 
     def velocity(f):
         return (f(ahead) - f(behind)) / (2 * dt)
@@ -44,7 +48,8 @@ def test_reduced_inertia_is_twice_the_kinetic_energy_of_all_bodies():
                     + MASSES.rod_inertia * velocity(lambda k: np.unwrap(k.rod_angle)) ** 2)
     assert np.allclose(0.5 * d.inertia * speed ** 2, energy, rtol=1e-7)
     assert t[-1] > 0
-    assert np.max(np.abs(np.gradient(d.inertia, PHI) - d.dinertia)[2:-2]) < 1e-6 * np.max(np.abs(d.dinertia))
+    slope_error = np.abs(np.gradient(d.inertia, PHI) - d.dinertia)[2:-2]
+    assert np.max(slope_error) < 1e-6 * np.max(np.abs(d.dinertia))
 
 
 def test_free_motion_conserves_energy():
@@ -79,11 +84,14 @@ def test_rod_force_closes_the_virtual_work_and_gives_the_paper_lever():
     u = (k.d - k.c) / np.abs(k.d - k.c)
     torque = d.drive_torque(speed)
     # Power into the rod at C equals the power the crank puts in (massless planet and rod).
-    assert np.allclose(torque, -force * np.real(np.conj(u) * k.dc), atol=1e-9 * np.max(np.abs(torque)))
-    # Paper: M is about (k + e) x F_rod = C x F_rod, to O(i e / k); the planet sees only e x F_rod.
+    assert np.allclose(torque, -force * np.real(np.conj(u) * k.dc),
+                       atol=1e-9 * np.max(np.abs(torque)))
+    # Paper: M is about (k + e) x F_rod = C x F_rod, to O(i e / k); the planet sees only
+    # e x F_rod.
     # (The rod pulls C towards D with force F u; the crank holds against its moment about A.)
     lever = -force * np.imag(np.conj(k.c) * u)
-    assert np.max(np.abs(torque - lever)) < 2 * GEOMETRY.ratio * e / GEOMETRY.carrier * np.max(np.abs(torque))
+    bound = 2 * GEOMETRY.ratio * e / GEOMETRY.carrier * np.max(np.abs(torque))
+    assert np.max(np.abs(torque - lever)) < bound
     planet = np.abs(force * np.imag(np.conj(k.c - k.b) * u))
     assert np.max(planet) < 0.2 * np.max(np.abs(torque))
 

@@ -74,5 +74,6 @@ def test_the_cases_are_what_they_say():
     peak = accuracy.resonance(rng)
     theta = np.linspace(peak.angle[0], peak.angle[-1], 20000)
     third = np.abs(peak.truth(theta)[1])
-    at = np.interp(theta[np.argmax(third)], peak.angle, np.gradient(peak.angle, peak.time)) * 60 / (2 * math.pi)
+    peak_speed = np.gradient(peak.angle, peak.time) * 60 / (2 * math.pi)
+    at = np.interp(theta[np.argmax(third)], peak.angle, peak_speed)
     assert at == pytest.approx(1100, rel=0.01) and third.max() == pytest.approx(0.7, rel=0.01)

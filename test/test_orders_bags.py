@@ -10,13 +10,14 @@ from rosbags.rosbag2 import StoragePlugin
 from harness import TRUTH, run_kdf, write_bag
 
 
-@pytest.mark.parametrize('storage, wrap', [(StoragePlugin.MCAP, None), (StoragePlugin.SQLITE3, 2 * math.pi)],
+@pytest.mark.parametrize('storage, wrap', [(StoragePlugin.MCAP, None),
+                                           (StoragePlugin.SQLITE3, 2 * math.pi)],
                          ids=['mcap', 'sqlite3-wrapped'])
 def test_orders_of_a_bag_match_the_truth(tmp_path, storage, wrap):
     bag = write_bag(tmp_path / 'bag', storage, wrap)
     out = tmp_path / 'out'
-    result = run_kdf(['orders', str(bag), '--topic', '/joint_states', '--joint', 'crankshaft', '--field',
-                      'velocity', '--orders', '1.5', '3', '--json', '--out', str(out)])
+    result = run_kdf(['orders', str(bag), '--topic', '/joint_states', '--joint', 'crankshaft',
+                      '--field', 'velocity', '--orders', '1.5', '3', '--json', '--out', str(out)])
     assert result.returncode == 0, result.stderr
     data = json.loads(result.stdout)
     assert [c['order'] for c in data['orders']] == [1.5, 3.0]
@@ -30,7 +31,8 @@ def test_orders_of_a_bag_match_the_truth(tmp_path, storage, wrap):
         f = cut['order'] * np.array(cut['speed_rpm']) / 60
         expected = amplitude * (1 - (math.pi * f * 5e-4) ** 2 / 3)
         assert np.allclose(cut['amplitude'], expected, rtol=5e-3)
-        assert np.allclose(np.angle(np.exp(1j * (np.array(cut['phase_rad']) - phase))), 0.0, atol=0.01)
+        error = np.angle(np.exp(1j * (np.array(cut['phase_rad']) - phase)))
+        assert np.allclose(error, 0.0, atol=0.01)
     for name in ('orders.csv', 'orders.json', 'map.png', 'campbell.png', 'cuts.png'):
         assert (out / name).stat().st_size > 100
     assert 'kdf orders: tracking' in result.stderr
@@ -38,8 +40,9 @@ def test_orders_of_a_bag_match_the_truth(tmp_path, storage, wrap):
 
 def test_the_angle_may_come_from_a_speed_signal(tmp_path):
     bag = write_bag(tmp_path / 'bag', StoragePlugin.MCAP, seconds=3.0, rate=5000.0)
-    result = run_kdf(['orders', str(bag), '--joint', 'crankshaft', '--field', 'velocity', '--angle-from-speed',
-                      '--json', '--out', str(tmp_path / 'out'), '--no-progress'])
+    result = run_kdf(['orders', str(bag), '--joint', 'crankshaft', '--field', 'velocity',
+                      '--angle-from-speed', '--json', '--out', str(tmp_path / 'out'),
+                      '--no-progress'])
     assert result.returncode == 0, result.stderr
     data = json.loads(result.stdout)
     assert data['angle_from_speed'] is True
@@ -49,13 +52,14 @@ def test_the_angle_may_come_from_a_speed_signal(tmp_path):
         # of d = 2 / (1.5 w) <= 0.0106 rad into the angle, which modulates that order into the
         # 3rd by 2 * 1.5 d / 2 <= 0.016 (a true effect of a speed-derived angle).
         assert np.allclose(cut['amplitude'], amplitude, atol=0.02)
-        assert np.allclose(np.angle(np.exp(1j * (np.array(cut['phase_rad']) - phase))), 0.0, atol=0.03)
+        error = np.angle(np.exp(1j * (np.array(cut['phase_rad']) - phase)))
+        assert np.allclose(error, 0.0, atol=0.03)
 
 
 def test_the_angle_may_come_from_another_joint_and_bad_input_is_one_line(tmp_path):
     bag = write_bag(tmp_path / 'bag', StoragePlugin.MCAP, seconds=1.0)
-    ok = run_kdf(['orders', str(bag), '--joint', 'gearbox_input', '--angle-joint', 'crankshaft', '--json',
-                  '--no-progress', '--out', str(tmp_path / 'o')])
+    ok = run_kdf(['orders', str(bag), '--joint', 'gearbox_input', '--angle-joint', 'crankshaft',
+                  '--json', '--no-progress', '--out', str(tmp_path / 'o')])
     assert ok.returncode == 0, ok.stderr
     assert max(json.loads(ok.stdout)['orders'][0]['amplitude']) < 1e-6  # a constant has no orders
     for args, field in ((['orders', str(tmp_path / 'nothing')], 'does not exist'),

@@ -8,7 +8,8 @@ from kdf_analysis.orders.tracker import OrderTracker
 
 
 def signal(angle):
-    return 5.0 + 2.0 * np.cos(1.5 * angle + 0.4) + 0.7 * np.cos(3.0 * angle - 2.0) + 0.3 * np.cos(2.0 * angle)
+    return (5.0 + 2.0 * np.cos(1.5 * angle + 0.4) + 0.7 * np.cos(3.0 * angle - 2.0)
+            + 0.3 * np.cos(2.0 * angle))
 
 
 def interpolation_bias(amplitude, order, speed, dt):
@@ -47,7 +48,7 @@ def test_run_up_and_chunked_feeding_equal_one_batch():
         chunked.extend(tracker.feed(t[i:i + n], angle[i:i + n], x[i:i + n]))
         i += n
     assert len(chunked) == len(batch) > 50
-    for a, b in zip(batch, chunked):
+    for a, b in zip(batch, chunked, strict=True):
         assert a.time == b.time and np.array_equal(a.amplitudes, b.amplitudes)
     for e in batch:
         assert e.amplitudes == pytest.approx([2.0, 0.7], abs=2e-3)
@@ -71,7 +72,8 @@ def test_a_gap_longer_than_a_window_restarts_instead_of_bridging():
     before = tracker.feed(t, angle, signal(angle))
     after = tracker.feed(t + 10.0, angle + 1000.0, signal(angle + 1000.0))
     window = 4 * math.pi
-    first_start = math.ceil(1000.0 / window) * window  # the grid again, not a bridge across the gap
+    # The grid again, not a bridge across the gap.
+    first_start = math.ceil(1000.0 / window) * window
     # Every window but the first after each start (it seeds the trend) gives an estimate.
     assert len(before) == math.floor(angle[-1] / window) - 1
     assert len(after) == math.floor((angle[-1] + 1000.0 - first_start) / window) - 1
@@ -107,7 +109,7 @@ def test_angle_from_a_speed_signal_streams_and_tracks_like_the_angle():
     from_speed = OrderTracker([1.5, 3.0]).feed(t, batch, value)
     from_angle = OrderTracker([1.5, 3.0]).feed(t, true, value)
     assert len(from_speed) == len(from_angle) > 10
-    for a, b in zip(from_speed, from_angle):
+    for a, b in zip(from_speed, from_angle, strict=True):
         assert a.amplitudes == pytest.approx(b.amplitudes, abs=1e-6)
         assert a.phases == pytest.approx(b.phases, abs=1e-6)
 
@@ -116,5 +118,6 @@ def test_angle_from_speed_skips_nan_and_restarts_when_time_goes_back():
     from kdf_analysis.orders.tracker import SpeedAngle
     integrate = SpeedAngle()
     angles = integrate.feed([0.0, 1.0, 2.0, 3.0], [1.0, math.nan, 1.0, 3.0])
-    assert np.isnan(angles[1]) and angles[2] == pytest.approx(2.0) and angles[3] == pytest.approx(4.0)
+    assert np.isnan(angles[1])
+    assert angles[2] == pytest.approx(2.0) and angles[3] == pytest.approx(4.0)
     assert integrate.feed_sample(0.5, 2.0) == 0.0

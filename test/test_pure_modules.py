@@ -17,7 +17,8 @@ def module_name(path):
     return '.'.join(parts[:-1] if parts[-1] == '__init__' else parts)
 
 
-MODULES = sorted(module_name(path) for package in PACKAGES for path in (SRC / package / package).rglob('*.py'))
+MODULES = sorted(module_name(path) for package in PACKAGES
+                 for path in (SRC / package / package).rglob('*.py'))
 PURE = [m for m in MODULES if not ROS_FOLDERS & set(m.split('.')[1:])]
 
 
@@ -25,7 +26,8 @@ def test_every_folder_is_a_package_of_known_kind():
     # A module outside the packages' folders would escape the rule.
     for package in PACKAGES:
         for folder in (SRC / package / package).rglob('*'):
-            if folder.is_dir() and folder.name not in ('__pycache__', 'data') and 'data' not in folder.parts:
+            if (folder.is_dir() and folder.name not in ('__pycache__', 'data')
+                    and 'data' not in folder.parts):
                 assert (folder / '__init__.py').is_file(), folder
 
 

@@ -17,8 +17,9 @@ def recording(tmp_path_factory):
     folder = tmp_path_factory.mktemp('rig')
     (folder / 'hidden.yaml').write_text(yaml.safe_dump({'rig': HIDDEN}))
     bag = folder / 'bag'
-    result = run_kdf(['rig', '--params', str(folder / 'hidden.yaml'), '--hold', '1', '--ramp', '700', '1400',
-                      '--ramp-time', '4', '--noise', '--seed', '3', '--bag', str(bag), '--no-progress'])
+    result = run_kdf(['rig', '--params', str(folder / 'hidden.yaml'), '--hold', '1', '--ramp',
+                      '700', '1400', '--ramp-time', '4', '--noise', '--seed', '3', '--bag',
+                      str(bag), '--no-progress'])
     assert result.returncode == 0, result.stderr
     return folder, bag
 
@@ -31,13 +32,15 @@ def test_estimate_recovers_the_hidden_parameters(recording):
     report = json.loads(result.stdout)
     for name, truth in HIDDEN.items():
         value = report['fitted'][name]
-        assert value['estimate'] == pytest.approx(truth, rel={'coupling_stiffness': 0.01}.get(name, 0.1)), name
+        tolerance = {'coupling_stiffness': 0.01}.get(name, 0.1)
+        assert value['estimate'] == pytest.approx(truth, rel=tolerance), name
         assert value['start'] != pytest.approx(truth, rel=0.1)  # it had to move there
         assert value['ci95'][0] < value['estimate'] < value['ci95'][1]
     assert report['cost_final'] < 0.01 * report['cost_start']
     assert report['correlation']['torque_trace'] > 0.99 and report['correlation']['order_3'] > 0.99
     written = yaml.safe_load(fitted.read_text())['rig']
-    assert written['coupling_stiffness'] == pytest.approx(report['fitted']['coupling_stiffness']['estimate'])
+    assert written['coupling_stiffness'] == pytest.approx(
+        report['fitted']['coupling_stiffness']['estimate'])
 
 
 def test_validate_rig_draws_fig_9(recording, tmp_path):

@@ -5,12 +5,11 @@ import numpy as np
 import pytest
 
 from kdf_analysis.orders.tracker import track
+from kdf_sim.common.units import RPM
 from kdf_sim.common.validation import InputError
 from kdf_sim.models.mechanism import dynamics
-from kdf_sim.rig import core as core
+from kdf_sim.rig import core
 from kdf_sim.rig import model as R
-
-RPM = 2 * math.pi / 60
 
 
 def energy(p, y):
@@ -29,7 +28,8 @@ def test_energy_balance_with_backlash_impacts_and_the_speed_controller():
     e0, flanks = energy(p, y), set()
     for _ in range(50):
         core.integrate(p, y, 1e-5, 100)
-        delta = rig.design.geometry.r_pg * y[core.PLANET] - rig.design.geometry.carrier * y[core.PHI]
+        g = rig.design.geometry
+        delta = g.r_pg * y[core.PLANET] - g.carrier * y[core.PHI]
         flanks.add(int(np.sign(delta)) if abs(delta) > rig.backlash / 2 else 0)
     balance = energy(p, y) - e0 - (y[core.WORK_MOTOR] - y[core.DISSIPATED])
     assert flanks == {-1, 0, 1}
@@ -39,10 +39,12 @@ def test_energy_balance_with_backlash_impacts_and_the_speed_controller():
 def test_stiff_mesh_without_play_reproduces_the_one_degree_of_freedom_mechanism():
     # Without play and with a stiff coupling to a large drive at constant speed, the torque
     # sensor reads the torque that drives the rigid mechanism, J' phidot^2 / 2 (plus the drag).
-    rig = R.DEFAULT_RIG.with_values(backlash=0.0, mesh_stiffness=1e9, mesh_damping=2e3, coupling_stiffness=1e6,
-                                    coupling_damping=50.0, drive_inertia=100.0, flywheel_damping=0.0,
+    rig = R.DEFAULT_RIG.with_values(backlash=0.0, mesh_stiffness=1e9, mesh_damping=2e3,
+                                    coupling_stiffness=1e6, coupling_damping=50.0,
+                                    drive_inertia=100.0, flywheel_damping=0.0,
                                     carrier_friction=0.0, carrier_damping=0.0)
-    signals = R.simulate(rig, R.SpeedSchedule([0.0], [600.0]), 0.5, sample_rate=10000, step=1e-5, settle=0.5)
+    signals = R.simulate(rig, R.SpeedSchedule([0.0], [600.0]), 0.5, sample_rate=10000, step=1e-5,
+                         settle=0.5)
     g, m = rig.design.geometry, rig.design.masses
     mechanism = dynamics(g, m, rig.eccentricity, rig.phase, signals['carrier_angle'])
     expected = mechanism.drive_torque(signals['carrier_speed'])
@@ -55,7 +57,8 @@ def test_the_contact_law_never_pulls_and_starts_without_a_jump():
     p = R.DEFAULT_RIG.vector()
     half = 0.5 * p[core.BACKLASH]
     assert core.mesh_force(p, 0.0, 1.0) == (0.0, 0.0)
-    force, _ = core.mesh_force(p, half + 1e-9, 1.0)  # closing fast: damping held to the elastic force
+    # Closing fast: the damping is held to the elastic force.
+    force, _ = core.mesh_force(p, half + 1e-9, 1.0)
     assert 0 < force <= 2 * p[core.MESH_K] * 1e-9 + 1e-12
     assert core.mesh_force(p, half + 1e-6, -10.0)[0] == 0.0  # opening fast: no pulling
     assert core.mesh_force(p, -half - 1e-6, 10.0)[0] == 0.0
@@ -77,7 +80,7 @@ def test_first_mode_against_the_two_inertia_closed_form_and_the_paper():
     assert first == pytest.approx(3 * 1100 / 60, rel=0.02)
 
 
-def test_the_third_order_of_the_torque_peaks_at_1100_rpm_and_the_main_order_is_the_one_and_a_half():
+def test_the_third_order_of_the_torque_peaks_at_1100_rpm_and_the_main_order_is_the_1_5th():
     rig = R.DEFAULT_RIG
     amplitudes = {}
     for rpm in (600, 950, 1100, 1250):
@@ -94,10 +97,11 @@ def test_step_convergence_of_what_the_rig_measures():
     # orders of the torque and the RMS of the mesh force, against a 5 us reference.
     results = {}
     for step in (5e-6, 5e-5):
-        s = R.simulate(R.DEFAULT_RIG, R.SpeedSchedule([0.0], [1100.0]), 0.6, sample_rate=5000, step=step,
-                       settle=1.5)
+        s = R.simulate(R.DEFAULT_RIG, R.SpeedSchedule([0.0], [1100.0]), 0.6, sample_rate=5000,
+                       step=step, settle=1.5)
         estimates = track(s['time'], s['carrier_angle'], s['torque_sensor'], [1.5, 3.0, 4.5])
-        results[step] = (np.mean([e.amplitudes for e in estimates], axis=0), np.sqrt(np.mean(s['mesh_force'] ** 2)))
+        results[step] = (np.mean([e.amplitudes for e in estimates], axis=0),
+                         np.sqrt(np.mean(s['mesh_force'] ** 2)))
     assert results[5e-5][0] == pytest.approx(results[5e-6][0], rel=1e-3)
     # The mesh force's RMS over 0.6 s of rattling is itself a statistic of a sensitive motion:
     # rounding alone moves it by a few 1e-3.

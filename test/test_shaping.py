@@ -8,8 +8,9 @@ from kdf_sim.common.validation import InputError
 
 
 def shaper(**options):
-    args = dict(eccentricity_max=0.003, eccentricity_rate=0.01, phase_rate=2.0, dead_band_eccentricity=1e-5,
-                dead_band_phase=0.01, fallback_rate=0.02, phase_period=2 * math.pi / 1.5)
+    args = dict(eccentricity_max=0.003, eccentricity_rate=0.01, phase_rate=2.0,
+                dead_band_eccentricity=1e-5, dead_band_phase=0.01, fallback_rate=0.02,
+                phase_period=2 * math.pi / 1.5)
     args.update(options)
     return CommandShaper(**args)
 
@@ -29,7 +30,8 @@ def test_dead_band_holds_small_changes_of_the_target():
     s = shaper()
     for _ in range(100):
         e, phase = s.update(0.01, 0.002, 0.5)
-    assert e == pytest.approx(0.002) and phase == pytest.approx(0.5)  # the target itself is reached
+    # The target itself is reached.
+    assert e == pytest.approx(0.002) and phase == pytest.approx(0.5)
     for _ in range(10):
         e, phase = s.update(0.01, 0.002 + 5e-6, 0.5 + 0.005)
     assert e == pytest.approx(0.002) and phase == pytest.approx(0.5)

@@ -17,7 +17,8 @@ from kdf_sim.models.engines import builtin_engine
 @pytest.fixture(scope='module')
 def fig6():
     lookup = design_lookup(builtin_design('i3_1l0_turbo'), 800.0, 4000.0)
-    return sweep('i3_1l0_turbo', [float(n) for n in np.linspace(800, 4000, 17)], [1.0, 0.5], lookup, workers=2)
+    speeds = [float(n) for n in np.linspace(800, 4000, 17)]
+    return sweep('i3_1l0_turbo', speeds, [1.0, 0.5], lookup, workers=2)
 
 
 def test_fixed_eccentricity_falls_to_a_near_zero_minimum_and_rises_beyond(fig6):
@@ -29,30 +30,35 @@ def test_fixed_eccentricity_falls_to_a_near_zero_minimum_and_rises_beyond(fig6):
     # The paper: the full-compensation speed is lower at half load.
     assert half['minimum_speed_rpm'] < full['minimum_speed_rpm']
     assert 1300 < fig6['loads'][0]['full_compensation_speed_rpm'] < 2200
-    assert fig6['loads'][1]['full_compensation_speed_rpm'] < fig6['loads'][0]['full_compensation_speed_rpm']
+    assert (fig6['loads'][1]['full_compensation_speed_rpm']
+            < fig6['loads'][0]['full_compensation_speed_rpm'])
 
 
 def test_the_dmf_isolates_the_gearbox_but_not_the_crankshaft(fig6):
     by = {d['device']: d for d in fig6['loads'][0]['devices']}
-    dmf, smf, cpva = by['dmf'], by['smf'], by['dmf_cpva']
-    # Pendulums tuned to the main order absorb it on the secondary: the gearbox input calms further.
-    assert np.all(np.array(cpva['gearbox_main_order_rpm'])[4:] < 0.3 * np.array(dmf['gearbox_main_order_rpm'])[4:])
-    assert np.all(np.array(dmf['gearbox_main_order_rpm']) < 0.25 * np.array(dmf['crank_main_order_rpm']))
-    assert np.all(np.array(dmf['crank_main_order_rpm'])[8:] > 0.8 * np.array(smf['crank_main_order_rpm'])[8:])
+    crank = {name: np.array(d['crank_main_order_rpm']) for name, d in by.items()}
+    gearbox = {name: np.array(d['gearbox_main_order_rpm']) for name, d in by.items()}
+    # Pendulums tuned to the main order absorb it on the secondary: the gearbox input calms
+    # further.
+    assert np.all(gearbox['dmf_cpva'][4:] < 0.3 * gearbox['dmf'][4:])
+    assert np.all(gearbox['dmf'] < 0.25 * crank['dmf'])
+    assert np.all(crank['dmf'][8:] > 0.8 * crank['smf'][8:])
     assert all(d['converged'] for d in fig6['loads'][0]['devices'])
 
 
 def test_sweep_json_contract(tmp_path):
     plot = tmp_path / 'fig6.png'
-    result = run_kdf(['sweep', '--json', '--no-progress', '--speed-rpm', '1000', '3000', '5', '--load', '1.0',
-                      '--plot', str(plot)])
+    result = run_kdf(['sweep', '--json', '--no-progress', '--speed-rpm', '1000', '3000', '5',
+                      '--load', '1.0', '--plot', str(plot)])
     assert result.returncode == 0, result.stderr
     out = json.loads(result.stdout)
     entry = out['loads'][0]
     assert entry['load'] == 1.0 and entry['full_compensation_speed_rpm'] > 0
-    assert [d['device'] for d in entry['devices']] == ['kdf_fixed', 'kdf_scheduled', 'dmf', 'smf', 'dmf_cpva']
+    assert [d['device'] for d in entry['devices']] == ['kdf_fixed', 'kdf_scheduled', 'dmf', 'smf',
+                                                       'dmf_cpva']
     for d in entry['devices']:
-        assert len(d['speed_rpm']) == len(d['crank_main_order_rpm']) == len(d['gearbox_main_order_rpm']) == 5
+        assert (len(d['speed_rpm']) == len(d['crank_main_order_rpm'])
+                == len(d['gearbox_main_order_rpm']) == 5)
     assert plot.stat().st_size > 10000
     bad = run_kdf(['sweep', '--device', 'cvt'])
     assert bad.returncode == 2 and "'cvt'" in bad.stderr
@@ -69,6 +75,8 @@ def test_crankshaft_chain_of_the_6_cylinder():
     names = [s['name'] for s in result['shafts']]
     assert 'cyl6-flywheel' in names and 'pulley-gear' in names and len(names) == 8
     shafts = {s['name']: s['vibratory_torque_nm'] for s in result['shafts']}
-    # The shaft to the flywheel carries the engine's whole fluctuating torque, the front end little.
-    assert all(f > 10 * p for f, p in zip(shafts['cyl6-flywheel'], shafts['pulley-gear']))
+    # The shaft to the flywheel carries the engine's whole fluctuating torque, the front end
+    # little.
+    assert all(f > 10 * p for f, p in zip(shafts['cyl6-flywheel'], shafts['pulley-gear'],
+                                          strict=True))
     assert result['eigenfrequencies_hz'][0] == pytest.approx(frequencies[0])

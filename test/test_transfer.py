@@ -15,7 +15,8 @@ def sine(amplitude, order):
 
 
 def test_small_amplitude_limit():
-    # M_c = A sin(n phi): psi - phi -> -A sin(n phi) / (I Omega^2 n^2), amplitude A / (I Omega^2 n^2).
+    # M_c = A sin(n phi): psi - phi -> -A sin(n phi) / (I Omega^2 n^2), amplitude
+    # A / (I Omega^2 n^2).
     inertia, speed, order = 0.2, 2000 * RPM, 1.5
     errors = []
     for amplitude in (4.0, 8.0, 16.0):
@@ -38,7 +39,8 @@ def test_reference_case_of_the_research_note():
     assert t.c1 == pytest.approx(1.0316778, abs=2e-7)
 
 
-@pytest.mark.parametrize('harmonics', [[(1.5, 200.0, 0.0)], [(1.5, 300.0, 0.4), (3.0, 120.0, -1.0), (4.5, 40.0, 2.0)]])
+@pytest.mark.parametrize('harmonics', [
+    [(1.5, 200.0, 0.0)], [(1.5, 300.0, 0.4), (3.0, 120.0, -1.0), (4.5, 40.0, 2.0)]])
 def test_round_trip_eq7_to_eq3_and_periodicity(harmonics):
     engine = HarmonicTorque(55.0, harmonics)  # the mean is not compensated: it is removed
     t = ideal_transfer(engine.torque, 0.1, 1700 * RPM, engine.period, points=20001)

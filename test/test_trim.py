@@ -22,12 +22,14 @@ DURATION = 5.0
 @pytest.fixture(scope='module')
 def table_file(tmp_path_factory):
     path = tmp_path_factory.mktemp('table') / 'table.yaml'
-    write_table(build_table(I3_DESIGN, [2000.0, 2500.0, 3000.0], [0.5, 1.0], points=180, workers=1), path)
+    write_table(build_table(I3_DESIGN, [2000.0, 2500.0, 3000.0], [0.5, 1.0], points=180,
+                            workers=1), path)
     return path
 
 
 def run(context, table_file, trim):
-    sim = SimNode(context=context, defaults={'duration': DURATION, 'profile.speed_rpm': [2500.0], 'engine_gain': 1.2})
+    sim = SimNode(context=context, defaults={'duration': DURATION, 'profile.speed_rpm': [2500.0],
+                                             'engine_gain': 1.2})
     control = ControlNode(context=context, parameter_overrides=[
         Parameter('mode', value='lookup'), Parameter('table_file', value=str(table_file)),
         Parameter('trim.enabled', value=trim)])
@@ -47,6 +49,7 @@ def test_trim_recovers_an_engine_unlike_the_table(ros_context, table_file):
     without, command_without = run(ros_context, table_file, trim=False)
     with_trim, command = run(ros_context, table_file, trim=True)
     assert command_without.eccentricity_trim == 0.0
-    assert 0.0 < command.eccentricity_trim <= 0.0005  # more e for a stronger engine, within its authority
+    # More e for a stronger engine, within its authority.
+    assert 0.0 < command.eccentricity_trim <= 0.0005
     assert abs(command.phase_trim) <= 0.2
     assert with_trim < 0.25 * without  # at least 12 dB more of the main order removed

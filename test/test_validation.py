@@ -28,6 +28,7 @@ def test_range_message_names_field_range_and_unit():
 
 def test_within_moves_the_field_to_where_it_sits_in_a_file():
     error = InputError('torque.harmonics[0].order', 'must be a number')
-    assert str(error.within('torque', 'transfer.torque')) == 'transfer.torque.harmonics[0].order: must be a number'
+    assert (str(error.within('torque', 'transfer.torque'))
+            == 'transfer.torque.harmonics[0].order: must be a number')
     assert str(InputError('inertia', 'bad').within('', 'transfer')) == 'transfer.inertia: bad'
     assert InputError('torques', 'x').within('torque', 'a').field == 'a.torques'

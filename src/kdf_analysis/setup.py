@@ -14,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer='kdf developers',
     maintainer_email='kdf@example.com',
-    description='kdf order tracking (live node and offline on bags), bags, plots and the kdf command line.',
+    description='kdf order tracking (live node and offline on bags), bags, plots and the kdf '
+                'command line.',
     license='Apache-2.0',
     entry_points={'console_scripts': [
         'analysis_node = kdf_analysis.nodes.analysis_node:main',

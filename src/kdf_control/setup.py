@@ -14,7 +14,8 @@ setup(
     zip_safe=True,
     maintainer='kdf developers',
     maintainer_email='kdf@example.com',
-    description='kdf synthesis, lookup tables and the controller node that schedules eccentricity and phase.',
+    description='kdf synthesis, lookup tables and the controller node that schedules '
+                'eccentricity and phase.',
     license='Apache-2.0',
     entry_points={'console_scripts': [
         'control_node = kdf_control.nodes.control_node:main',

@@ -16,7 +16,8 @@ setup(
     zip_safe=True,
     maintainer='kdf developers',
     maintainer_email='kdf@example.com',
-    description='kdf models (engine, mechanism, drivetrain, rig) and the simulation node, the time authority of the graph.',
+    description='kdf models (engine, mechanism, drivetrain, rig) and the simulation node, '
+                'the time authority of the graph.',
     license='Apache-2.0',
     entry_points={'console_scripts': [
         'sim_node = kdf_sim.nodes.sim_node:main',

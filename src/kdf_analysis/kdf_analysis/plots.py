@@ -1,20 +1,29 @@
 """PNG plots of kdf results (matplotlib, no screen needed)."""
 import math
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
+import numpy as np
+from numpy.typing import ArrayLike
 
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
 
+if TYPE_CHECKING:  # the plots take these results; they need not import their models
+    from kdf_control.scheduling.table import LookupTable
+    from kdf_sim.models.transfer import Transfer
 
-def transfer_plot(transfer, path):
+
+def transfer_plot(transfer: 'Transfer', path: str | Path) -> None:
     """psi - phi, psi', relative acceleration and the demanded against the recomputed
-    torque over one period, for the result of ``kdf_sim.transfer.ideal_transfer``."""
+    torque over one period, for the result of ``kdf_sim.models.transfer.ideal_transfer``."""
     t = transfer
     degrees = t.phi * 180 / math.pi
     figure, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
-    title = (f'ideal transfer function: I = {t.inertia:g} kg m$^2$, {t.speed * 30 / math.pi:.0f} rpm, '
-             f'period {t.period:.4g} rad')
+    title = (f'ideal transfer function: I = {t.inertia:g} kg m$^2$, '
+             f'{t.speed * 30 / math.pi:.0f} rpm, period {t.period:.4g} rad')
     figure.suptitle(title if t.feasible else title + ': INFEASIBLE')
     axes[3].plot(degrees, t.demand, label='demand $M_c$ (mean removed)')
     if t.feasible:
@@ -24,8 +33,8 @@ def transfer_plot(transfer, path):
         axes[3].plot(degrees, t.recomputed_torque(), '--', label='recomputed by eq. 3')
     else:
         axes[0].text(0.5, 0.5, f'needs at least {t.min_feasible_speed * 30 / math.pi:.0f} rpm '
-                               f'or {t.min_feasible_inertia:.4g} kg m$^2$', transform=axes[0].transAxes,
-                     ha='center')
+                               f'or {t.min_feasible_inertia:.4g} kg m$^2$',
+                     transform=axes[0].transAxes, ha='center')
     axes[0].set_ylabel(r'$\psi - \varphi$ (mrad)')
     axes[1].set_ylabel(r"$\psi'$ (1)")
     axes[2].set_ylabel(r'$\ddot\psi - \ddot\varphi$ (rad/s$^2$)')
@@ -39,25 +48,25 @@ def transfer_plot(transfer, path):
     plt.close(figure)
 
 
-def table_plot(table, path):
+def table_plot(table: 'LookupTable', path: str | Path) -> None:
     """The lookup table's two maps over speed and load: eccentricity (saturated points
     marked) and phase, and the main-order residual."""
-    import numpy as np
     speed, load = table.speed_rpm, table.load * 100
     figure, axes = plt.subplots(1, 3, figsize=(15, 4.8), sharey=True)
-    figure.suptitle(f'KDF lookup table for {table.engine}: e_max = {table.design.eccentricity_max * 1e3:g} mm, '
+    figure.suptitle(f'KDF lookup table for {table.engine}: '
+                    f'e_max = {table.design.eccentricity_max * 1e3:g} mm, '
                     f'flywheel {table.design.masses.flywheel:g} kg m$^2$')
     maps = ((table.eccentricity.T * 1e3, 'eccentricity e (mm)', 'viridis'),
             (table.phase.T, r'phase $\beta$ (rad)', 'twilight'),
             (table.main_order_residual.T * 100, 'main-order residual (%)', 'magma'))
-    for axis, (values, label, colours) in zip(axes, maps):
+    for axis, (values, label, colours) in zip(axes, maps, strict=True):
         mesh = axis.pcolormesh(speed, load, values, shading='nearest', cmap=colours)
         figure.colorbar(mesh, ax=axis, label=label)
         axis.set_xlabel('speed (rpm)')
         axis.set_title(label)
-    s, l = np.meshgrid(speed, load, indexing='ij')
-    axes[0].plot(s[table.saturated], l[table.saturated], 'x', color='white', markersize=4,
-                 label='saturated at e_max')
+    speed_grid, load_grid = np.meshgrid(speed, load, indexing='ij')
+    axes[0].plot(speed_grid[table.saturated], load_grid[table.saturated], 'x', color='white',
+                 markersize=4, label='saturated at e_max')
     axes[0].legend(loc='lower right', fontsize=8)
     axes[0].set_ylabel('load (%)')
     figure.tight_layout()
@@ -65,7 +74,8 @@ def table_plot(table, path):
     plt.close(figure)
 
 
-def synthesis_plot(phi, demand, fitted, title, path):
+def synthesis_plot(phi: np.ndarray, demand: np.ndarray, fitted: np.ndarray, title: str,
+                   path: str | Path) -> None:
     """Demanded against fitted compensation torque over one period, and what is left."""
     degrees = phi * 180 / math.pi
     figure, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
@@ -90,22 +100,24 @@ LABELS = {'kdf_fixed': ('KDF, fixed e = e_max', 'tab:red', '-'),
           'dmf_cpva': ('DMF with pendulum absorber', 'tab:purple', '-')}
 
 
-def sweep_plot(result, path):
+def sweep_plot(result: dict, path: str | Path) -> None:
     """Fig. 6: main-order speed vibration over speed, one panel per load; the DMF also at
     the gearbox input (dashed)."""
     loads = result['loads']
     figure, axes = plt.subplots(1, len(loads), figsize=(7 * len(loads), 5), squeeze=False)
-    for axis, entry in zip(axes[0], loads):
+    for axis, entry in zip(axes[0], loads, strict=True):
         for device in entry['devices']:
             label, colour, style = LABELS[device['device']]
             axis.plot(device['speed_rpm'], device['crank_main_order_rpm'], style, color=colour,
                       label=f'{label}, crankshaft')
             if device['device'] in ('dmf', 'dmf_cpva'):
-                axis.plot(device['speed_rpm'], device['gearbox_main_order_rpm'], '--', color=colour,
-                          label=f'{label}, gearbox input')
+                axis.plot(device['speed_rpm'], device['gearbox_main_order_rpm'], '--',
+                          color=colour, label=f'{label}, gearbox input')
         if entry.get('full_compensation_speed_rpm'):
-            axis.axvline(entry['full_compensation_speed_rpm'], color='tab:red', alpha=0.3, linestyle=':')
-        axis.set_title(f'{result["engine"]}, load {100 * entry["load"]:.0f} %: order {result["order"]:g}')
+            axis.axvline(entry['full_compensation_speed_rpm'], color='tab:red', alpha=0.3,
+                         linestyle=':')
+        axis.set_title(f'{result["engine"]}, load {100 * entry["load"]:.0f} %: '
+                       f'order {result["order"]:g}')
         axis.set_xlabel('engine speed (rpm)')
         axis.set_ylabel('main-order speed amplitude (rpm)')
         axis.grid(True, alpha=0.3)
@@ -115,12 +127,13 @@ def sweep_plot(result, path):
     plt.close(figure)
 
 
-def chain_plot(result, path):
+def chain_plot(result: dict, path: str | Path) -> None:
     """Vibratory torque of every shaft of the crankshaft chain over speed."""
     figure, axis = plt.subplots(figsize=(8, 5))
     for shaft in result['shafts']:
         axis.plot(shaft['speed_rpm'], shaft['vibratory_torque_nm'], label=shaft['name'])
-    axis.set_title(f'{result["engine"]}: vibratory shaft torque, load {100 * result["load"]:.0f} %; '
+    axis.set_title(f'{result["engine"]}: vibratory shaft torque, '
+                   f'load {100 * result["load"]:.0f} %; '
                    f'first mode {result["eigenfrequencies_hz"][0]:.0f} Hz')
     axis.set_xlabel('engine speed (rpm)')
     axis.set_ylabel('vibratory torque, half peak to peak (N m)')
@@ -131,7 +144,8 @@ def chain_plot(result, path):
     plt.close(figure)
 
 
-def runup_plot(controlled, baseline, summary, path):
+def runup_plot(controlled: tuple[np.ndarray, np.ndarray], baseline: tuple[np.ndarray, np.ndarray],
+               summary: dict, path: str | Path) -> None:
     """Main-order crankshaft speed amplitude over the run-up, with control and with e = 0:
     the (speeds, amplitudes) curves of the two runs, the rest from the summary."""
     figure, axis = plt.subplots(figsize=(8, 5))
@@ -143,7 +157,8 @@ def runup_plot(controlled, baseline, summary, path):
     title = f'run-up at full load: main order {summary["main_order"]:g} of the crankshaft speed'
     if band:
         axis.axvspan(band[0], band[1], color='tab:green', alpha=0.08, label='compensable range')
-        title += f'\nreduction {summary["reduction_db"]:.1f} dB over {band[0]:.0f}-{band[1]:.0f} rpm'
+        title += (f'\nreduction {summary["reduction_db"]:.1f} dB '
+                  f'over {band[0]:.0f}-{band[1]:.0f} rpm')
     axis.set_title(title)
     axis.set_xlabel('crankshaft speed (rpm)')
     axis.set_ylabel('main-order amplitude (rpm)')
@@ -154,13 +169,14 @@ def runup_plot(controlled, baseline, summary, path):
     plt.close(figure)
 
 
-def order_map_plot(speed_rpm, orders, amplitudes, title, unit, path):
-    """Order map: order against speed, colour = amplitude (engine orders are the vertical
-    lines of constant order here; campbell_plot shows them against frequency)."""
-    import numpy as np
+def order_map_plot(speed_rpm: np.ndarray, orders: np.ndarray, amplitudes: np.ndarray, title: str,
+                   unit: str, path: str | Path) -> None:
+    """Order map: order against speed, colour = amplitude [window, order] (engine orders are
+    the vertical lines of constant order here; campbell_plot shows them against frequency)."""
     figure, axis = plt.subplots(figsize=(8, 5))
     order = np.argsort(speed_rpm)
-    mesh = axis.pcolormesh(orders, speed_rpm[order], amplitudes[order], shading='nearest', cmap='viridis')
+    mesh = axis.pcolormesh(orders, speed_rpm[order], amplitudes[order], shading='nearest',
+                           cmap='viridis')
     figure.colorbar(mesh, ax=axis, label=f'amplitude ({unit})')
     axis.set_xlabel('order')
     axis.set_ylabel('speed (rpm)')
@@ -170,12 +186,13 @@ def order_map_plot(speed_rpm, orders, amplitudes, title, unit, path):
     plt.close(figure)
 
 
-def campbell_plot(speed_rpm, orders, amplitudes, title, unit, path, line_orders=(), modes=None):
+def campbell_plot(speed_rpm: ArrayLike, orders: ArrayLike, amplitudes: ArrayLike, title: str,
+                  unit: str, path: str | Path, line_orders: Iterable[float] = (),
+                  modes: Sequence[tuple[str, ArrayLike, ArrayLike]] | None = None) -> None:
     """Campbell view: frequency against speed, each tracked order a track of dots coloured by
     amplitude (none if ``speed_rpm`` is empty), engine-order lines ``f = k n / 60`` for
     ``line_orders``, and eigenfrequencies: ``modes`` is a list of ``(label, speed_rpm[],
     eigenfrequencies_hz[speed][mode])``, one colour each."""
-    import numpy as np
     figure, axis = plt.subplots(figsize=(8, 5))
     speed_rpm = np.asarray(speed_rpm, dtype=float)
     top_speed = speed_rpm.max() if speed_rpm.size else 0.0
@@ -186,12 +203,16 @@ def campbell_plot(speed_rpm, orders, amplitudes, title, unit, path, line_orders=
                             c=np.asarray(amplitudes, dtype=float).ravel(), s=6, cmap='viridis')
         figure.colorbar(dots, ax=axis, label=f'amplitude ({unit})')
         top_frequency = float(frequency.max())
-    for colour, (label, mode_speed, eigenfrequencies) in zip(('r', 'b', 'g', 'm', 'c', 'y'), modes or ()):
-        mode_speed, eigenfrequencies = np.asarray(mode_speed, dtype=float), np.asarray(eigenfrequencies, dtype=float)
+    # Six colours: a seventh model would be left out, as it always was.
+    for colour, (label, mode_speed, eigenfrequencies) in zip(('r', 'b', 'g', 'm', 'c', 'y'),
+                                                             modes or (), strict=False):
+        mode_speed = np.asarray(mode_speed, dtype=float)
+        eigenfrequencies = np.asarray(eigenfrequencies, dtype=float)
         top_speed = max(top_speed, mode_speed.max())
         top_frequency = max(top_frequency, 1.1 * float(eigenfrequencies.max()))
         for j in range(eigenfrequencies.shape[1]):
-            axis.plot(mode_speed, eigenfrequencies[:, j], f'{colour}--', linewidth=1.2, label=label if j == 0 else None)
+            axis.plot(mode_speed, eigenfrequencies[:, j], f'{colour}--', linewidth=1.2,
+                      label=label if j == 0 else None)
     span = np.array([0.0, top_speed or 1.0])
     for k in line_orders:
         axis.plot(span, k * span / 60.0, 'k-', linewidth=0.7, alpha=0.5)
@@ -209,7 +230,7 @@ def campbell_plot(speed_rpm, orders, amplitudes, title, unit, path, line_orders=
     plt.close(figure)
 
 
-def rig_validation_plot(result, path):
+def rig_validation_plot(result: dict, path: str | Path) -> None:
     """The paper's Fig. 9: (a) torque over time, measured and simulated; (b) the 1.5th and 3rd
     order of the torque over speed, with the speeds where they meet the first eigenfrequency."""
     figure, (left, right) = plt.subplots(1, 2, figsize=(12, 4.5))
@@ -231,8 +252,9 @@ def rig_validation_plot(result, path):
     for order, speed in result['resonance_speed_rpm'].items():
         if low <= speed <= high:
             right.axvline(speed, color='r', linestyle=':', linewidth=1.0)
-            right.annotate(f"{result['eigenfrequency_hz']:.0f} Hz (order {order})", (speed, right.get_ylim()[1]),
-                           fontsize=8, ha='right', va='top', rotation=90)
+            right.annotate(f"{result['eigenfrequency_hz']:.0f} Hz (order {order})",
+                           (speed, right.get_ylim()[1]), fontsize=8, ha='right', va='top',
+                           rotation=90)
     right.set_xlabel('speed (rpm)')
     right.set_ylabel('amplitude (N m)')
     right.set_title('(b) order tracking of the torque')
@@ -243,11 +265,13 @@ def rig_validation_plot(result, path):
     plt.close(figure)
 
 
-def order_cuts_plot(cuts, title, unit, path):
-    """Amplitude of chosen orders against speed."""
+def order_cuts_plot(cuts: Iterable[dict], title: str, unit: str, path: str | Path) -> None:
+    """Amplitude of chosen orders against speed: ``cuts`` are {order, speed_rpm[],
+    amplitude[]}."""
     figure, axis = plt.subplots(figsize=(8, 5))
     for cut in cuts:
-        axis.plot(cut['speed_rpm'], cut['amplitude'], '.', markersize=3, label=f'order {cut["order"]:g}')
+        axis.plot(cut['speed_rpm'], cut['amplitude'], '.', markersize=3,
+                  label=f'order {cut["order"]:g}')
     axis.set_xlabel('speed (rpm)')
     axis.set_ylabel(f'amplitude ({unit})')
     axis.set_title(f'order cuts: {title}')
@@ -258,7 +282,8 @@ def order_cuts_plot(cuts, title, unit, path):
     plt.close(figure)
 
 
-def memory_plot(samples, names, title, path):
+def memory_plot(samples: Sequence[tuple[float, dict[str, float]]], names: Iterable[str],
+                title: str, path: str | Path) -> None:
     """Resident memory (MB) of each process over the run's wall time: ``samples`` are
     (time s, {name: MB})."""
     figure, axis = plt.subplots(figsize=(8, 4.5))

@@ -1,1 +1,2 @@
-"""The ``kdf`` command line: one module per command, each with its own parser."""
+"""The ``kdf`` command line: ``main`` (the entry point), one module per command, each with its
+own parser, and ``common`` (what several commands share)."""

@@ -2,69 +2,84 @@
 ``sensor_msgs/JointState``, not only kdf's own topics."""
 import contextlib
 import math
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from kdf_analysis.orders.joints import FIELDS, JointPick, Unwrap
 from kdf_analysis.orders.tracker import SpeedAngle
 from kdf_sim.common.units import CYCLE
 from kdf_sim.common.validation import InputError
 
-FIELDS = ('position', 'velocity', 'effort')
+if TYPE_CHECKING:  # rosbags loads where a bag is read
+    from rosbags.highlevel import AnyReader
+
+Bag = str | Path  # a rosbag2 folder or file
 
 
-def read_joint_signal(bag, topic, joint, field, angle_joint=None, progress=None, angle_from_speed=False):
+def read_joint_signal(bag: Bag, topic: str, joint: str, field: str, angle_joint: str | None = None,
+                      progress: Callable[[int, int], None] | None = None,
+                      angle_from_speed: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(time s, shaft angle rad, value) arrays from a JointState topic: the value is the
     ``field`` of ``joint``, the angle the position of ``angle_joint`` (default: ``joint``),
-    counted from the first sample's cycle start and unwrapped; with ``angle_from_speed`` the
-    angle is that joint's velocity integrated over time (from 0 at the first sample). Times
-    are the header stamps (the bag's receive times where a stamp is zero). InputError for
+    counted from the first sample's cycle start and unwrapped as the live analysis node
+    unwraps it; with ``angle_from_speed`` the angle is that joint's velocity integrated over
+    time (from 0 at the first sample). Times are the header stamps (the bag's receive times
+    where a stamp is zero). ``progress(done, total)`` every 2000 messages. InputError for
     anything the bag lacks."""
     if field not in FIELDS:
         raise InputError('--field', f'{field!r} is not one of {", ".join(FIELDS)}')
-    angle_joint = angle_joint or joint
-    with reading(bag) as reader:
-        connections = [c for c in reader.connections if c.topic == topic]
-        if not connections:
-            topics = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
-            raise InputError('--topic', f'{topic} is not in {bag} (topics: {topics})')
-        if connections[0].msgtype != 'sensor_msgs/msg/JointState':
-            raise InputError('--topic', f'{topic} holds {connections[0].msgtype}, not sensor_msgs/msg/JointState')
-        total = sum(c.msgcount for c in connections) or 1
-        times, angles, values = [], [], []
-        for done, (connection, bag_time, raw) in enumerate(reader.messages(connections=connections), start=1):
-            msg = reader.deserialize(raw, connection.msgtype)
-            names = list(msg.name)
-            try:
-                i, j = names.index(joint), names.index(angle_joint)
-                value = getattr(msg, field)[i]
-                angle = (msg.velocity if angle_from_speed else msg.position)[j]
-            except (ValueError, IndexError):
-                continue
-            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-            times.append(stamp if stamp > 0 else bag_time * 1e-9)
-            angles.append(angle)
-            values.append(value)
-            if progress and done % 2000 == 0:
-                progress(done, total)
-        if progress:
-            progress(total, total)
+    pick = JointPick(joint, field, angle_joint or '', angle_from_speed)
+    times, angles, values = _picked_samples(bag, topic, pick, progress)
     if len(times) < 2:
         raise InputError('--joint', f'{topic} has no {field} of {joint!r} with a '
-                                    f'{"velocity" if angle_from_speed else "position"} of {angle_joint!r} '
+                                    f'{pick.angle_field} of {pick.angle_joint!r} '
                                     f'({len(times)} samples)')
     t, a, x = (np.asarray(v, dtype=float) for v in (times, angles, values))
     order = np.argsort(t, kind='stable')
     t, a, x = t[order], a[order], x[order]
     if angle_from_speed:
         return t, SpeedAngle().feed(t, a), x
-    # Unwrap a position that wraps (at 2 pi or 4 pi), then count from the first cycle start.
-    a = np.unwrap(a, period=2 * math.pi)
+    unwrap = Unwrap()
+    a = np.array([unwrap.unwrap(angle) for angle in a.tolist()])
+    # Counted from the first sample's cycle start.
     a = a - CYCLE * math.floor(a[0] / CYCLE)
     return t, a, x
 
 
-def open_bag(bag):
+def _picked_samples(bag, topic, pick, progress):
+    """The stamps, angles and values ``pick`` takes from the JointState messages on
+    ``topic``, in the bag's order."""
+    with reading(bag) as reader:
+        connections = [c for c in reader.connections if c.topic == topic]
+        if not connections:
+            topics = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
+            raise InputError('--topic', f'{topic} is not in {bag} (topics: {topics})')
+        if connections[0].msgtype != 'sensor_msgs/msg/JointState':
+            raise InputError('--topic', f'{topic} holds {connections[0].msgtype}, '
+                                        'not sensor_msgs/msg/JointState')
+        total = sum(c.msgcount for c in connections) or 1
+        times, angles, values = [], [], []
+        messages = reader.messages(connections=connections)
+        for done, (connection, bag_time, raw) in enumerate(messages, start=1):
+            msg = reader.deserialize(raw, connection.msgtype)
+            picked = pick.pick(msg)
+            if picked is None:
+                continue
+            stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            times.append(stamp if stamp > 0 else bag_time * 1e-9)
+            angles.append(picked[1])
+            values.append(picked[0])
+            if progress and done % 2000 == 0:
+                progress(done, total)
+        if progress:
+            progress(total, total)
+    return times, angles, values
+
+
+def open_bag(bag: Bag) -> 'AnyReader':
     """An open rosbags AnyReader of ``bag`` (a rosbag2 folder or file); InputError naming the
     bag if it does not exist or cannot be read."""
     from rosbags.highlevel import AnyReader
@@ -78,12 +93,14 @@ def open_bag(bag):
     except Exception as error:  # rosbags raises several kinds for broken bags
         hint = ''
         if path.is_dir() and not (path / 'metadata.yaml').exists() and any(path.glob('*.mcap')):
-            hint = ' (a recording that was never closed? kdf recover BAG --out NEW reads its complete chunks)'
-        raise InputError('BAG', f'{bag} cannot be read as a rosbag2: {_reason(error)}{hint}') from None
+            hint = (' (a recording that was never closed? kdf recover BAG --out NEW reads its '
+                    'complete chunks)')
+        raise InputError('BAG', f'{bag} cannot be read as a rosbag2: {_reason(error)}{hint}'
+                         ) from None
     return reader
 
 
-def bag_topics(bag, topics=None):
+def bag_topics(bag: Bag, topics: list[str] | None = None) -> tuple[dict[str, str], float]:
     """{topic: message type} of the bag's topics that hold messages (only ``topics`` if
     given); InputError for a requested topic the bag lacks or a bag without messages."""
     with reading(bag) as reader:
@@ -100,7 +117,7 @@ def bag_topics(bag, topics=None):
     return held, duration
 
 
-def raw_messages(bag, topics):
+def raw_messages(bag: Bag, topics: set[str]) -> Iterator[tuple[int, str, bytes]]:
     """(receive time ns, topic, CDR bytes) of ``topics`` in time order, streamed; InputError
     if the bag turns out damaged on the way."""
     with reading(bag) as reader:
@@ -110,7 +127,7 @@ def raw_messages(bag, topics):
 
 
 @contextlib.contextmanager
-def reading(bag):
+def reading(bag: Bag) -> Iterator['AnyReader']:
     """An open reader of ``bag`` (``open_bag``), closed on leaving; anything rosbags raises
     on the way becomes an InputError saying the bag is damaged."""
     reader = open_bag(bag)

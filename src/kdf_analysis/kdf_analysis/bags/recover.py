@@ -1,28 +1,30 @@
 """``kdf recover BAG``: a new, complete bag from an MCAP recording that was never closed (a
 recorder killed with SIGKILL, a power cut): everything in its complete chunks, read with the
 MCAP stream reader; the chunk being written when it stopped is lost (pure; no rclpy)."""
-import json
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 from kdf_analysis.rig.recording import typestore
-from kdf_sim.common.progress import Progress
 from kdf_sim.common.validation import InputError
 
 
-def mcap_file(bag):
+def mcap_file(bag: str | Path) -> Path:
+    """The one MCAP file of ``bag`` (a bag folder or the file itself)."""
     path = Path(bag)
     if not path.exists():
         raise InputError('BAG', f'{bag} does not exist')
     files = [path] if path.is_file() else sorted(path.glob('*.mcap'))
     if len(files) != 1 or files[0].suffix != '.mcap':
-        raise InputError('BAG', f'{bag} holds {len(files)} MCAP files; kdf recover reads one MCAP recording')
+        raise InputError('BAG', f'{bag} holds {len(files)} MCAP files; '
+                                'kdf recover reads one MCAP recording')
     return files[0]
 
 
-def recover(bag, out, progress=None):
+def recover(bag: str | Path, out: str | Path,
+            progress: Callable[[int, int], None] | None = None) -> dict[str, int]:
     """Copies every message of the complete chunks of ``bag`` into the new bag ``out`` (MCAP,
-    with metadata); returns {topic: messages}."""
+    with metadata); returns {topic: messages}; ``progress(bytes read, bytes)``."""
     source = mcap_file(bag)
     if Path(out).exists():
         raise InputError('--out', f'{out} exists: give a new folder')
@@ -41,7 +43,8 @@ def _copy(source, out, progress):
     schemas, channels, connections, counts = {}, {}, {}, {}
     store = typestore()
     size = source.stat().st_size
-    with open(source, 'rb') as stream, Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+    with (open(source, 'rb') as stream,
+          Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as writer):
         try:
             for record in StreamReader(stream, skip_magic=False).records:
                 if isinstance(record, Schema):
@@ -53,9 +56,10 @@ def _copy(source, out, progress):
                     if channel.id not in connections:
                         kind = schemas[channel.schema_id].name
                         if kind not in store.types:
-                            raise InputError('BAG', f'{channel.topic} holds {kind}, a type this installation '
-                                                    'does not know')
-                        connections[channel.id] = writer.add_connection(channel.topic, kind, typestore=store)
+                            raise InputError('BAG', f'{channel.topic} holds {kind}, a type this '
+                                                    'installation does not know')
+                        connections[channel.id] = writer.add_connection(channel.topic, kind,
+                                                                        typestore=store)
                     writer.write(connections[channel.id], record.log_time, record.data)
                     counts[channel.topic] = counts.get(channel.topic, 0) + 1
                     if progress and sum(counts.values()) % 20000 == 0:
@@ -68,15 +72,3 @@ def _copy(source, out, progress):
         raise InputError('BAG', f'{source}: no complete chunk to recover')
     return counts
 
-
-def command(args):
-    bar = Progress('kdf recover', 1, 'bytes', enabled=not args.no_progress)
-    counts = recover(args.bag, args.out, bar.update)
-    bar.close()
-    result = {'bag': str(args.bag), 'out': str(args.out), 'messages': counts}
-    if args.json:
-        print(json.dumps(result))
-    else:
-        print(f"{sum(counts.values())} messages recovered into {args.out}: "
-              + ', '.join(f'{topic} {n}' for topic, n in counts.items()))
-    return 0

@@ -26,12 +26,11 @@ BUILTIN_SCENARIO = {
     'duration': 11.0,
 }
 
-
-
 TOPICS = {
     '/clock': Clock, 'joint_states': JointState, 'engine_state': EngineState,
     'drivetrain_torques': DrivetrainTorques, 'actuator_state': ActuatorState,
-    'actuator_command': ActuatorCommand, 'order_tracks': OrderTrack, '/diagnostics': DiagnosticArray,
+    'actuator_command': ActuatorCommand, 'order_tracks': OrderTrack,
+    '/diagnostics': DiagnosticArray,
 }
 
 
@@ -49,7 +48,8 @@ class Monitor(Node):
         self.tracks = []
         self.last_stamp_ns = 0
         for topic, kind in topics.items():
-            self.create_subscription(kind, topic, lambda msg, topic=topic: self._on_message(topic, msg), 1000)
+            self.create_subscription(
+                kind, topic, lambda msg, topic=topic: self._on_message(topic, msg), 1000)
 
     def _on_message(self, topic, msg):
         self.counts[topic] += 1
@@ -78,8 +78,10 @@ def run(args, defaults=None, control=(), progress=True, label='kdf run'):
         bar[0].close()
         return summarise(nodes, time.monotonic() - started, interrupted)
 
-    return spin(build, args, done=lambda nodes: nodes[0].finished,
-                tick=lambda nodes: bar[0].update(nodes[0].steps * nodes[0].period_ns * 1e-9), finish=finish)
+    def tick(nodes):
+        bar[0].update(nodes[0].steps * nodes[0].period_ns * 1e-9)
+
+    return spin(build, args, done=lambda nodes: nodes[0].finished, tick=tick, finish=finish)
 
 
 def summarise(nodes, wall_time, interrupted):
@@ -101,7 +103,8 @@ def summarise(nodes, wall_time, interrupted):
         'messages': {'/clock': sim.controls, 'joint_states': analysis.received,
                      'engine_state': control.received_inputs, 'drivetrain_torques': sim.published,
                      'actuator_state': sim.controls, 'actuator_command': sim.answered,
-                     'order_tracks': monitor.counts['order_tracks'], '/diagnostics': monitor.counts['/diagnostics']},
+                     'order_tracks': monitor.counts['order_tracks'],
+                     '/diagnostics': monitor.counts['/diagnostics']},
         'control_mode': control.params['mode'],
         'final_eccentricity': sim.eccentricity.position,
         'final_phase': sim.phase.position,
@@ -125,5 +128,5 @@ def latency_figures(latencies):
     if not len(latencies):
         return {'count': 0}
     values = np.asarray(latencies)
-    return {'count': int(values.size), 'median': float(np.median(values)), 'p99': float(np.percentile(values, 99)),
-            'max': float(values.max())}
+    return {'count': int(values.size), 'median': float(np.median(values)),
+            'p99': float(np.percentile(values, 99)), 'max': float(values.max())}

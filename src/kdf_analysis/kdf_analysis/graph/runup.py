@@ -47,26 +47,30 @@ def reduction_db(on, off, band):
 
 
 def main_job(ros_args, out_dir, scenario=None, table_path=None, baseline=True, progress=True):
-    """Returns (exit code, summary). Writes the table (unless given), the plot, into ``out_dir``."""
+    """Returns (exit code, summary). Writes the table (unless given), the plot, into
+    ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     scenario = graph.BUILTIN_SCENARIO if scenario is None else scenario
     if table_path is None:
         table_path = out / 'kdf_table.yaml'
-        write_table(build_table(builtin_design('i3_1l0_turbo'), np.linspace(600, 4000, 30), np.linspace(0, 1, 11)),
-                    table_path)
+        write_table(build_table(builtin_design('i3_1l0_turbo'), np.linspace(600, 4000, 30),
+                                np.linspace(0, 1, 11)), table_path)
     lookup = Lookup.from_file(table_path)
-    lookup_mode = [Parameter('mode', value='lookup'), Parameter('table_file', value=str(table_path))]
+    lookup_mode = [Parameter('mode', value='lookup'),
+                   Parameter('table_file', value=str(table_path))]
     code, summary = graph.run(ros_args, scenario, lookup_mode, progress, 'kdf run (KDF scheduled)')
     if summary is not None:
         summary['settle_time_s'] = settle_time(scenario)
     if code or summary['interrupted'] or not baseline:
         return code, summary
-    code, off = graph.run(ros_args, scenario, [Parameter('mode', value='off')], progress, 'kdf run (e = 0)')
+    code, off = graph.run(ros_args, scenario, [Parameter('mode', value='off')], progress,
+                          'kdf run (e = 0)')
     if code:
         return code, summary
-    summary['baseline'] = {k: off[k] for k in ('control_mode', 'track_time_s', 'speed_rpm', 'crank_main_order_rpm',
-                                               'sim_time_s', 'wall_time_s', 'interrupted')}
+    summary['baseline'] = {k: off[k] for k in ('control_mode', 'track_time_s', 'speed_rpm',
+                                               'crank_main_order_rpm', 'sim_time_s',
+                                               'wall_time_s', 'interrupted')}
     on = settled_curve(summary, summary['settle_time_s'])
     off_curve = settled_curve(off, summary['settle_time_s'])
     band = compensable_range(lookup, max(scenario.get('profile.load', [1.0])))

@@ -1,21 +1,44 @@
 """Analysis node: live order tracking of one joint signal of ``joint_states``, published
-on ``order_tracks`` once per completed angle window."""
+on ``order_tracks`` once per completed angle window. The signal is picked and its angle
+unwrapped by ``kdf_analysis.orders.joints``, tracked by ``kdf_analysis.orders.tracker``."""
 import math
 
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from kdf_analysis.orders.joints import UNITS, JointPick, Unwrap
 from kdf_analysis.orders.tracker import OrderTracker, SpeedAngle
 from kdf_msgs.msg import OrderTrack
-from kdf_sim.common.units import CYCLE, RPM
+from kdf_sim.common.parameters import ParameterSpec
+from kdf_sim.common.units import CYCLE, REVOLUTION, RPM
 from kdf_sim.common.validation import InputError
 from kdf_sim.ros.messages import OK, WARN, diagnostic, stamp_ns, time_msg
-from kdf_sim.ros.parameters import DOUBLE_ARRAY, descriptor
+from kdf_sim.ros.parameters import declare, watch
 from kdf_sim.ros.spin import node_main
 
-UNITS = {'position': 'rad', 'velocity': 'rad/s', 'effort': 'N m'}
+PARAMETERS = [
+    ParameterSpec('joint', 'crankshaft', 'Joint of joint_states whose signal is tracked',
+                  read_only=True),
+    ParameterSpec('field', 'velocity', 'Tracked field: position, velocity or effort',
+                  read_only=True),
+    ParameterSpec('angle_joint', '',
+                  'Joint whose position is the shaft angle (empty: the tracked joint)',
+                  read_only=True),
+    ParameterSpec('angle_from_speed', False,
+                  "Integrate the angle joint's velocity for the shaft angle (no position; phases "
+                  'refer to the first sample)', read_only=True),
+    ParameterSpec('orders', [1.5, 3.0], 'Tracked orders (1)', read_only=True),
+    ParameterSpec('window_angle', CYCLE,
+                  'Window length in shaft angle (rad); 4 pi = one four-stroke cycle', 0.1, 1000.0,
+                  read_only=True),
+    ParameterSpec('hop_angle', REVOLUTION,
+                  'Shaft angle between window starts (rad), at most window_angle', 0.1, 1000.0,
+                  read_only=True),
+    ParameterSpec('min_speed_rpm', 300.0,
+                  'Windows slower than this are not published, only reported (rpm)',
+                  0.0, 20000.0),
+]
 
 
 class AnalysisNode(Node):
@@ -23,33 +46,19 @@ class AnalysisNode(Node):
         super().__init__('kdf_analysis', **kwargs)
         # Every time of this node is a stamp of the samples it tracks: it needs no clock, and
         # leaving /clock alone halves the messages it takes at a 10 kHz input.
-        self.joint = self.declare_parameter(
-            'joint', 'crankshaft', descriptor('Joint of joint_states whose signal is tracked', read_only=True)).value
-        self.field = self.declare_parameter(
-            'field', 'velocity', descriptor('Tracked field: position, velocity or effort', read_only=True)).value
-        self.angle_joint = self.declare_parameter(
-            'angle_joint', '', descriptor('Joint whose position is the shaft angle (empty: the tracked joint)',
-                                          read_only=True)).value or self.joint
-        self.angle_from_speed = self.declare_parameter(
-            'angle_from_speed', False, descriptor('Integrate the angle joint\'s velocity for the shaft angle (no '
-                                                  'position; phases refer to the first sample)', read_only=True)).value
-        orders = self.declare_parameter(
-            'orders', [1.5, 3.0], descriptor('Tracked orders (1)', read_only=True, kind=DOUBLE_ARRAY)).value
-        window = self.declare_parameter(
-            'window_angle', CYCLE,
-            descriptor('Window length in shaft angle (rad); 4 pi = one four-stroke cycle', 0.1, 1000.0,
-                       read_only=True)).value
-        hop = self.declare_parameter(
-            'hop_angle', 2.0 * math.pi,
-            descriptor('Shaft angle between window starts (rad), at most window_angle', 0.1, 1000.0,
-                       read_only=True)).value
-        self.min_speed = self.declare_parameter(
-            'min_speed_rpm', 300.0, descriptor('Windows slower than this are not published, only reported (rpm)',
-                                               0.0, 20000.0)).value * RPM
+        self.params = declare(self, PARAMETERS)
+        p = self.params
+        self.joint, self.field = p['joint'], p['field']
+        self.angle_joint = p['angle_joint'] or self.joint
+        self.angle_from_speed = p['angle_from_speed']
+        self.min_speed = p['min_speed_rpm'] * RPM
         if self.field not in UNITS:
             raise InputError('field', f'{self.field!r} is not one of {sorted(UNITS)}')
-        self.tracker = OrderTracker(list(orders), window, min(hop, window))
+        window = p['window_angle']
+        self.tracker = OrderTracker(list(p['orders']), window, min(p['hop_angle'], window))
+        self.pick = JointPick(self.joint, self.field, self.angle_joint, self.angle_from_speed)
         self.speed_angle = SpeedAngle()
+        self.unwrap = Unwrap()
         self.signal = f'joint_states/{self.joint}/{self.field}'
         self.received = 0
         self.tracks = 0
@@ -57,58 +66,53 @@ class AnalysisNode(Node):
         self.invalid = 0
         self.slow = 0
         self.last_stamp_ns = None
-        self.last_angle = None  # the last position as received, and what unwraps it
-        self.angle_offset = 0.0
-        self.last_report_ns = {}  # problem -> sim time of its last report (reports at most 1 Hz each)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        # problem -> sim time of its last report (reports at most 1 Hz each)
+        self.last_report_ns = {}
+        watch(self, p, apply=self._apply_parameters)
         self.track_pub = self.create_publisher(OrderTrack, 'order_tracks', 100)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # A deep queue: a 10 kHz stream rides out the node's pauses (a window's transform, GC).
         self.create_subscription(JointState, 'joint_states', self._on_joints, 10000)
 
+    def _apply_parameters(self, names, values):
+        if 'min_speed_rpm' in names:
+            self.min_speed = values['min_speed_rpm'] * RPM
+
     def _on_joints(self, msg):
         self.received += 1
         t_ns = stamp_ns(msg.header.stamp)
-        try:
-            i = msg.name.index(self.joint)
-            j = msg.name.index(self.angle_joint)
-            value = getattr(msg, self.field)[i]
-            angle = (msg.velocity if self.angle_from_speed else msg.position)[j]
-        except (ValueError, IndexError):
+        picked = self.pick.pick(msg)
+        if picked is None:
             self.skipped += 1
-            self._report('missing', WARN, f'joint_states without {self.field} of {self.joint!r} and position of '
-                                          f'{self.angle_joint!r}: sample skipped', msg.header.stamp)
+            self._report('missing', WARN, f'joint_states without {self.field} of {self.joint!r} '
+                                          f'and position of {self.angle_joint!r}: sample skipped',
+                         msg.header.stamp)
             return
+        value, angle = picked
         if not (math.isfinite(value) and math.isfinite(angle)):
             self.invalid += 1
-            self._report('invalid', WARN, f'{self.signal}: a NaN or infinite sample skipped', msg.header.stamp)
+            self._report('invalid', WARN, f'{self.signal}: a NaN or infinite sample skipped',
+                         msg.header.stamp)
             return
         if self.angle_from_speed:
             angle = self.speed_angle.feed_sample(t_ns * 1e-9, angle)
         if self.last_stamp_ns is not None and t_ns < self.last_stamp_ns:
             self.last_report_ns.clear()
-            self.angle_offset = 0.0
+            angle = self.unwrap.restart(angle)
             self._report('jump', OK, 'time jumped back: tracking restarted', msg.header.stamp)
-        elif self.last_angle is not None and angle < self.last_angle - math.pi:
-            # A position that wraps (at 2 pi or 4 pi) while time goes on: unwrapped here.
-            self.angle_offset += 2.0 * math.pi * round((self.last_angle - angle) / (2.0 * math.pi))
+        else:
+            angle = self.unwrap.unwrap(angle)
         self.last_stamp_ns = t_ns
-        self.last_angle = angle
-        for estimate in self.tracker.feed_sample(t_ns * 1e-9, float(angle) + self.angle_offset, float(value)):
+        for estimate in self.tracker.feed_sample(t_ns * 1e-9, angle, float(value)):
             if not estimate.speed >= self.min_speed:
                 self.slow += 1
-                self._report('slow', WARN, f'{self.signal}: window at {estimate.speed / RPM:.0f} rpm, below '
-                                           f'min_speed_rpm: not published', msg.header.stamp)
+                self._report('slow', WARN, f'{self.signal}: window at {estimate.speed / RPM:.0f} '
+                                           'rpm, below min_speed_rpm: not published',
+                             msg.header.stamp)
                 continue
             self.track_pub.publish(self._message(estimate))
             self.tracks += 1
         self._report('status', OK, 'tracking', msg.header.stamp)
-
-    def _on_set_parameters(self, parameters):
-        for parameter in parameters:
-            if parameter.name == 'min_speed_rpm':
-                self.min_speed = parameter.value * RPM
-        return SetParametersResult(successful=True)
 
     def _report(self, problem, level, message, stamp):
         """A diagnostic, at most once per second of sim time for each kind of problem (and
@@ -119,16 +123,19 @@ class AnalysisNode(Node):
             return
         self.last_report_ns[problem] = t_ns
         self.diagnostics_pub.publish(diagnostic(
-            self, level, message, {'received': self.received, 'tracks': self.tracks, 'skipped': self.skipped,
-                                   'invalid': self.invalid, 'slow_windows': self.slow}, stamp=stamp))
+            self, level, message, {'received': self.received, 'tracks': self.tracks,
+                                   'skipped': self.skipped, 'invalid': self.invalid,
+                                   'slow_windows': self.slow}, stamp=stamp))
 
     def log_counts(self):
-        self.get_logger().info(f'{self.received} samples received, {self.tracks} order tracks published, '
-                               f'{self.skipped} skipped, {self.invalid} invalid, {self.slow} slow windows')
+        self.get_logger().info(f'{self.received} samples received, {self.tracks} order tracks '
+                               f'published, {self.skipped} skipped, {self.invalid} invalid, '
+                               f'{self.slow} slow windows')
 
     def _message(self, e):
-        msg = OrderTrack(signal=self.signal, unit=UNITS[self.field], speed=e.speed, window_angle=e.window_angle,
-                         window_duration=e.window_duration, overall_level=e.overall_level)
+        msg = OrderTrack(signal=self.signal, unit=UNITS[self.field], speed=e.speed,
+                         window_angle=e.window_angle, window_duration=e.window_duration,
+                         overall_level=e.overall_level)
         msg.header.stamp = time_msg(round(e.time * 1e9))
         msg.orders = e.orders.tolist()
         msg.amplitudes = e.amplitudes.tolist()

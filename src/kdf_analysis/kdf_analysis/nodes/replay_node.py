@@ -15,14 +15,29 @@ from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 
 from kdf_analysis.bags.reader import bag_topics, raw_messages
+from kdf_sim.common.parameters import ParameterSpec
 from kdf_sim.common.progress import Progress
 from kdf_sim.common.validation import InputError
 from kdf_sim.ros.messages import OK, WARN, diagnostic, time_msg
-from kdf_sim.ros.parameters import descriptor
+from kdf_sim.ros.parameters import declare
+from kdf_sim.ros.spin import node_main
+from kdf_sim.runtime.start_gate import StartGate
 
 BUDGET = 0.005  # s of wall time per timer turn: the executor stays responsive at any rate
-MATCH_GRACE = 0.5  # s of wall time after the subscribers are matched before the replay starts
-STRING_ARRAY = 9  # rcl_interfaces ParameterType.PARAMETER_STRING_ARRAY
+
+PARAMETERS = [
+    ParameterSpec('bag', '', 'The rosbag2 to replay', read_only=True),
+    ParameterSpec('rate', 1.0, 'Bag seconds per wall second; 0: as fast as possible', 0.0, 1000.0,
+                  read_only=True),
+    ParameterSpec('loop', False, 'Start again at the end (time jumps back)', read_only=True),
+    ParameterSpec('topics', [''], 'Topics to replay (empty: all)', read_only=True),
+    ParameterSpec('progress', True, 'Show progress on stderr', read_only=True),
+    ParameterSpec('clock_rate', 1000.0,
+                  '/clock messages per second of bag time (at most one per message)', 1.0, 1e6,
+                  read_only=True),
+    ParameterSpec('wait_subscribers', 0,
+                  'Start once every replayed topic has this many subscribers', read_only=True),
+]
 
 
 def message_class(msgtype):
@@ -31,46 +46,36 @@ def message_class(msgtype):
     try:
         return getattr(importlib.import_module(f'{package}.msg'), name)
     except (ImportError, AttributeError, ValueError):
-        raise InputError('BAG', f'message type {msgtype} is unknown to this ROS installation') from None
+        raise InputError('BAG', f'message type {msgtype} is unknown to this ROS installation'
+                         ) from None
 
 
 class ReplayNode(Node):
     def __init__(self, **kwargs):
         super().__init__('kdf_replay', **kwargs)
-        self.bag = self.declare_parameter('bag', '', descriptor('The rosbag2 to replay', read_only=True)).value
-        self.rate = self.declare_parameter(
-            'rate', 1.0, descriptor('Bag seconds per wall second; 0: as fast as possible', 0.0, 1000.0,
-                                    read_only=True)).value
-        self.loop = self.declare_parameter('loop', False, descriptor('Start again at the end (time jumps back)',
-                                                                     read_only=True)).value
-        topics = self.declare_parameter('topics', [''], descriptor('Topics to replay (empty: all)', read_only=True,
-                                                                   kind=STRING_ARRAY)).value
-        self.progress = self.declare_parameter('progress', True, descriptor('Show progress on stderr',
-                                                                            read_only=True)).value
-        self.clock_rate = self.declare_parameter(
-            'clock_rate', 1000.0, descriptor('/clock messages per second of bag time (at most one per message)',
-                                             1.0, 1e6, read_only=True)).value
-        self.wait_subscribers = self.declare_parameter(
-            'wait_subscribers', 0, descriptor('Start once every replayed topic has this many subscribers',
-                                              read_only=True)).value
+        p = declare(self, PARAMETERS)
+        self.bag, self.rate, self.loop = p['bag'], p['rate'], p['loop']
+        self.progress, self.clock_rate = p['progress'], p['clock_rate']
+        self.wait_subscribers = p['wait_subscribers']
         if not self.bag:
             raise InputError('bag', 'no bag given')
         if not math.isfinite(self.rate) or self.rate < 0:
             raise InputError('rate', f'must be in [0, 1000], got {self.rate}')
-        self.types, self.duration = bag_topics(self.bag, [t for t in topics if t])
+        self.types, self.duration = bag_topics(self.bag, [t for t in p['topics'] if t])
         classes = {topic: message_class(kind) for topic, kind in self.types.items()}
         qos = QoSProfile(depth=10000)  # a reliable writer drops what its history overwrites
-        self.publishers_ = {topic: self.create_publisher(kind, topic, qos) for topic, kind in classes.items()}
+        self.publishers_ = {topic: self.create_publisher(kind, topic, qos)
+                            for topic, kind in classes.items()}
         self.own_clock = '/clock' not in self.types
         self.clock_pub = self.create_publisher(Clock, '/clock', qos) if self.own_clock else None
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.published = 0
         self.loops = 0
         self.finished = False
-        self.bar = Progress('kdf replay', max(self.duration, 1e-9), 's of bag time', enabled=self.progress)
+        self.bar = Progress('kdf replay', max(self.duration, 1e-9), 's of bag time',
+                            enabled=self.progress)
         self.clock_period_ns = round(1e9 / self.clock_rate)
-        self.waiting = self.wait_subscribers > 0
-        self.matched_at = None
+        self.gate = StartGate(self.wait_subscribers)
         self._start_pass()
         self.timer = self.create_timer(0.001, self._on_timer)
 
@@ -84,25 +89,25 @@ class ReplayNode(Node):
     def _on_timer(self):
         if self.finished:
             return
-        if self.waiting:
-            now = time.monotonic()
-            if any(p.get_subscription_count() < self.wait_subscribers for p in self.publishers_.values()):
-                self.matched_at = None
+        if not self.gate.open:
+            fewest = min(p.get_subscription_count() for p in self.publishers_.values())
+            if not self.gate.update(fewest, time.monotonic()):
                 return
-            # The publisher sees a subscriber before that subscriber has matched the publisher
-            # (discovery runs both ways): the first messages of a start at once were lost.
-            if self.matched_at is None:
-                self.matched_at = now
-            if now - self.matched_at < MATCH_GRACE:
-                return
-            self.waiting = False
             self.wall_start = time.monotonic()
+        if self._publish_due():
+            self._end_pass()
+
+    def _publish_due(self):
+        """Publishes the messages due, for BUDGET of wall time at most; True at the end of
+        the bag."""
         turn_end = time.monotonic() + BUDGET
         while self.pending is not None:
             bag_ns, topic, raw = self.pending
-            if self.rate > 0 and time.monotonic() < self.wall_start + (bag_ns - self.first_ns) * 1e-9 / self.rate:
-                return
-            if self.own_clock and (self.clock_ns is None or bag_ns - self.clock_ns >= self.clock_period_ns
+            if self.rate > 0 and (time.monotonic()
+                                  < self.wall_start + (bag_ns - self.first_ns) * 1e-9 / self.rate):
+                return False
+            if self.own_clock and (self.clock_ns is None
+                                   or bag_ns - self.clock_ns >= self.clock_period_ns
                                    or bag_ns < self.clock_ns):
                 self.clock_pub.publish(Clock(clock=time_msg(bag_ns)))
                 self.clock_ns = bag_ns
@@ -112,27 +117,32 @@ class ReplayNode(Node):
             if self.published % 1000 == 0:
                 self.bar.update((bag_ns - self.first_ns) * 1e-9)
             if time.monotonic() > turn_end:
-                return
+                return False
+        return True
+
+    def _end_pass(self):
         self.bar.update(self.duration)
         if self.loop:
             self.loops += 1
             self.diagnostics_pub.publish(diagnostic(self, OK, 'bag looped: time jumps back',
-                                                    {'published': self.published, 'loops': self.loops}))
+                                                    {'published': self.published,
+                                                     'loops': self.loops}))
             self._start_pass()
         else:
             self.bar.close()
-            self.diagnostics_pub.publish(diagnostic(self, OK, 'replay finished', {'published': self.published}))
+            self.diagnostics_pub.publish(diagnostic(self, OK, 'replay finished',
+                                                    {'published': self.published}))
             self.finished = True
 
     def destroy_node(self):
         self.messages.close()
         if not self.finished:
-            self.diagnostics_pub.publish(diagnostic(self, WARN, 'replay stopped', {'published': self.published}))
+            self.diagnostics_pub.publish(diagnostic(self, WARN, 'replay stopped',
+                                                    {'published': self.published}))
         return super().destroy_node()
 
 
 def main(args=None):
-    from kdf_sim.ros.spin import node_main
     node_main(ReplayNode, args)
 
 

@@ -1,1 +1,2 @@
-"""Order tracking in the angle domain and its accuracy cases (pure Python)."""
+"""Order tracking in the angle domain (the tracker, the angle from a speed signal), the joint
+signals it reads, and its accuracy cases (pure Python)."""

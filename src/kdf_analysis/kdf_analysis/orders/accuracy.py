@@ -21,12 +21,14 @@ sum of
   also count as noise, ``s^2 + e^2 sum_m m^2 |c_m|^2 / 2``.
 """
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from itertools import pairwise
 
 import numpy as np
 from scipy.integrate import simpson
 
-from kdf_analysis.orders.tracker import track
+from kdf_analysis.orders.tracker import OrderEstimate, track
 from kdf_sim.common.units import CYCLE, RPM
 
 WINDOW = CYCLE  # one four-stroke cycle: the tracker's default, half orders resolved
@@ -42,16 +44,16 @@ class Record:
     any), ``true_angle`` the one the signal was made at."""
     name: str
     description: str
-    orders: list
-    truth: object  # truth(angle) -> complex array (orders, angles)
+    orders: list[float]
+    truth: Callable[[np.ndarray], np.ndarray]  # truth(angle) -> complex array (orders, angles)
     time: np.ndarray
     true_angle: np.ndarray
     angle: np.ndarray
     value: np.ndarray
     noise_sd: float
     angle_error_sd: float = 0.0
-    steps: list = field(default_factory=list)  # (time, angle) of amplitude steps
-    breaks: list = field(default_factory=list)  # angles where the truth jumps
+    steps: list[tuple[float, float]] = field(default_factory=list)  # (time, angle) of steps
+    breaks: list[float] = field(default_factory=list)  # angles where the truth jumps
 
 
 def _speed_profile(start_rpm, stop_rpm, duration):
@@ -81,26 +83,30 @@ def _constant(amplitudes):
 
 def _record(name, description, orders, truth, t, angle, noise_sd, rng, **extra):
     value = _signal(truth, orders, angle) + rng.normal(0.0, noise_sd, angle.size)
-    return Record(name, description, list(orders), truth, t, angle, angle.copy(), value, noise_sd, **extra)
+    return Record(name, description, list(orders), truth, t, angle, angle.copy(), value, noise_sd,
+                  **extra)
 
 
 BASE = [1.5, 3.0, 4.5], [2.0 * np.exp(0.4j), 0.7 * np.exp(-2.0j), 0.2 * np.exp(1.0j)]
 
 
-def stationary_noise(rng):
+def stationary_noise(rng: np.random.Generator) -> Record:
     t, angle, _ = _speed_profile(2000, 2000, 6.0)
-    return _record('stationary_noise', '2000 rpm, orders 1.5 / 3 / 4.5 of 2 / 0.7 / 0.2, white noise 0.5',
+    return _record('stationary_noise',
+                   '2000 rpm, orders 1.5 / 3 / 4.5 of 2 / 0.7 / 0.2, white noise 0.5',
                    BASE[0], _constant(BASE[1]), t, angle, 0.5, rng)
 
 
-def run_up(rng, duration):
+def run_up(rng: np.random.Generator, duration: float) -> Record:
     t, angle, _ = _speed_profile(600, 4000, duration)
-    return _record(f'run_up_{duration:g}s', f'600 -> 4000 rpm in {duration:g} s, orders of stationary_noise, '
-                                             'noise 0.2', BASE[0], _constant(BASE[1]), t, angle, 0.2, rng)
+    return _record(f'run_up_{duration:g}s',
+                   f'600 -> 4000 rpm in {duration:g} s, orders of stationary_noise, noise 0.2',
+                   BASE[0], _constant(BASE[1]), t, angle, 0.2, rng)
 
 
-def amplitude_step(rng):
-    """600 rpm; order 1.5 steps between 1 and 2 every 6.85 cycles (so at every phase of a window)."""
+def amplitude_step(rng: np.random.Generator) -> Record:
+    """600 rpm; order 1.5 steps between 1 and 2 every 6.85 cycles (so at every phase of a
+    window)."""
     t, angle, _ = _speed_profile(600, 600, 14.0)
     spacing = 6.85 * WINDOW
     edges = 0.123 + spacing * np.arange(1, int((angle[-1] - 0.123) / spacing) + 1)
@@ -110,16 +116,20 @@ def amplitude_step(rng):
         theta = np.atleast_1d(theta)
         level = np.where(np.searchsorted(edges, theta, side='right') % 2 == 0, 1.0, 2.0)
         return np.vstack([level * np.exp(0.4j), np.repeat(others[:, None], theta.size, axis=1)])
-    steps = [(float(np.interp(e, angle, t)), float(e)) for e in edges if e < angle[-1] - 2 * WINDOW]
-    return _record('amplitude_step', '600 rpm, order 1.5 steps 1 <-> 2 every 6.85 cycles, noise 0.05',
+    steps = [(float(np.interp(e, angle, t)), float(e))
+             for e in edges if e < angle[-1] - 2 * WINDOW]
+    return _record('amplitude_step',
+                   '600 rpm, order 1.5 steps 1 <-> 2 every 6.85 cycles, noise 0.05',
                    BASE[0], truth, t, angle, 0.05, rng, steps=steps, breaks=edges.tolist())
 
 
-def close_orders(rng):
+def close_orders(rng: np.random.Generator) -> Record:
     orders = [1.5, 2.0, 3.0, 3.5]
-    amplitudes = [2.0 * np.exp(0.4j), 0.2 * np.exp(-1.0j), 0.7 * np.exp(-2.0j), 0.07 * np.exp(2.5j)]
+    amplitudes = [2.0 * np.exp(0.4j), 0.2 * np.exp(-1.0j), 0.7 * np.exp(-2.0j),
+                  0.07 * np.exp(2.5j)]
     t, angle, _ = _speed_profile(1500, 1500, 6.0)
-    return _record('close_orders', '1500 rpm, 2 beside 1.5 and 3.5 beside 3, each 10x weaker, noise 0.05',
+    return _record('close_orders',
+                   '1500 rpm, 2 beside 1.5 and 3.5 beside 3, each 10x weaker, noise 0.05',
                    orders, _constant(amplitudes), t, angle, 0.05, rng)
 
 
@@ -127,12 +137,13 @@ ENCODER_COUNTS = 4 * 360    # a 360-line quadrature encoder
 ENCODER_PITCH_SD = math.radians(0.02)  # rms error of the line positions
 
 
-def encoder(rng):
+def encoder(rng: np.random.Generator) -> Record:
     """600 -> 4000 rpm in 20 s, angle from a 360-line quadrature encoder: quantised to the
     count (read at its centre) and the lines off their nominal places."""
     t, true_angle, _ = _speed_profile(600, 4000, 20.0)
-    record = _record('encoder', '600 -> 4000 rpm in 20 s, angle of a 360-line quadrature encoder '
-                                '(0.25 deg counts, 0.02 deg rms line pitch errors), noise 0.02',
+    record = _record('encoder',
+                     '600 -> 4000 rpm in 20 s, angle of a 360-line quadrature encoder '
+                     '(0.25 deg counts, 0.02 deg rms line pitch errors), noise 0.02',
                      BASE[0], _constant(BASE[1]), t, true_angle, 0.02, rng)
     count = 2 * math.pi / ENCODER_COUNTS
     counts = np.floor(true_angle / count)
@@ -142,7 +153,7 @@ def encoder(rng):
     return record
 
 
-def resonance(rng):
+def resonance(rng: np.random.Generator) -> Record:
     """600 -> 4000 rpm in 20 s; the 3rd order excites a mode at 55 Hz (1100 rpm), damping
     ratio 0.05: amplitude and phase of a single-degree-of-freedom response."""
     t, angle, speed = _speed_profile(600, 4000, 20.0)
@@ -152,46 +163,57 @@ def resonance(rng):
     def truth(theta):
         theta = np.atleast_1d(theta)
         r = 3.0 * speed(theta) / natural
-        return np.vstack([np.full(theta.size, 2.0 * np.exp(0.4j)), static / (1 - r ** 2 + 2j * damping * r)])
-    return _record('resonance', '600 -> 4000 rpm in 20 s, order 3 through a 55 Hz mode (damping 0.05, peak 0.7), '
-                                'order 1.5 of 2, noise 0.05', [1.5, 3.0], truth, t, angle, 0.05, rng)
+        return np.vstack([np.full(theta.size, 2.0 * np.exp(0.4j)),
+                          static / (1 - r ** 2 + 2j * damping * r)])
+    return _record('resonance',
+                   '600 -> 4000 rpm in 20 s, order 3 through a 55 Hz mode (damping 0.05, '
+                   'peak 0.7), order 1.5 of 2, noise 0.05', [1.5, 3.0], truth, t, angle, 0.05, rng)
 
 
-CASES = (stationary_noise, lambda rng: run_up(rng, 20.0), lambda rng: run_up(rng, 2.0), amplitude_step,
-         close_orders, encoder, resonance)
+CASES = (stationary_noise, lambda rng: run_up(rng, 20.0), lambda rng: run_up(rng, 2.0),
+         amplitude_step, close_orders, encoder, resonance)
+
+# One window of a record: (estimate, true complex amplitudes, estimated complex amplitudes,
+# sigma, bias budget per order).
+Row = tuple[OrderEstimate, np.ndarray, np.ndarray, float, np.ndarray]
 
 
-def ideal_window(record, centre, width, hop):
+def ideal_window(record: Record, centre: float, width: float, hop: float) -> np.ndarray:
     """Complex amplitudes of the ideal continuous window on the noise-free truth, with the
     tracker's trend removal (from the means of this window and the one a hop before)."""
     orders = np.asarray(record.orders)
 
     def integral(start, weight):
-        # Simpson on each piece between the truth's jumps, the truth taken from inside the piece.
+        # Simpson on each piece between the truth's jumps, the truth taken from inside the
+        # piece.
         edges = [start, *[b for b in record.breaks if start < b < start + width], start + width]
         total = 0.0
-        for low, high in zip(edges[:-1], edges[1:]):
+        for low, high in pairwise(edges):
             theta = np.linspace(low, high, 4097)
             x = _signal(record.truth, orders, theta, np.clip(theta, low + 1e-9, high - 1e-9))
             total = total + simpson(weight(theta, x), x=theta, axis=-1)
         return total
     start = centre - 0.5 * width
-    trend = (integral(start, lambda theta, x: x) - integral(start - hop, lambda theta, x: x)) / width / hop
+    trend = (integral(start, lambda theta, x: x)
+             - integral(start - hop, lambda theta, x: x)) / width / hop
     return 2.0 / width * integral(start, lambda theta, x: (x - trend * (theta - centre))[None, :]
                                   * np.exp(-1j * orders[:, None] * theta[None, :]))
 
 
-def evaluate(record, window=WINDOW, hop=HOP):
+def evaluate(record: Record, window: float = WINDOW, hop: float = HOP) -> dict:
     """Every estimate of the record against the truth: errors, tolerances, and (for steps)
     latency. Returns a summary dict per case and per order."""
-    estimates = track(record.time, record.angle, record.value, record.orders, window, hop, chunk=997)
+    estimates = track(record.time, record.angle, record.value, record.orders, window, hop,
+                      chunk=997)
     orders = np.asarray(record.orders)
     speed = np.gradient(record.angle, record.time)
     rows = []
     for e in estimates:
         true = record.truth(np.array([e.angle]))[:, 0]
-        first, last = np.searchsorted(record.angle, [e.angle - 0.5 * window, e.angle + 0.5 * window])
-        noise2 = record.noise_sd ** 2 + record.angle_error_sd ** 2 * np.sum(orders ** 2 * np.abs(true) ** 2) / 2
+        first, last = np.searchsorted(record.angle,
+                                      [e.angle - 0.5 * window, e.angle + 0.5 * window])
+        noise2 = (record.noise_sd ** 2
+                  + record.angle_error_sd ** 2 * np.sum(orders ** 2 * np.abs(true) ** 2) / 2)
         sigma = math.sqrt(2.0 * noise2 / (last - first))
         fastest = float(np.max(speed[first:last + 1]))
         bias = (np.abs(ideal_window(record, e.angle, window, hop) - true)
@@ -199,7 +221,8 @@ def evaluate(record, window=WINDOW, hop=HOP):
                 + np.abs(true) * orders ** 2 * record.angle_error_sd ** 2 / 2)
         estimate = e.amplitudes * np.exp(1j * e.phases)
         rows.append((e, true, estimate, sigma, bias))
-    summary = {'case': record.name, 'description': record.description, 'windows': len(rows), 'orders': []}
+    summary = {'case': record.name, 'description': record.description, 'windows': len(rows),
+               'orders': []}
     for j, k in enumerate(orders):
         true = np.array([r[1][j] for r in rows])
         estimate = np.array([r[2][j] for r in rows])
@@ -215,14 +238,16 @@ def evaluate(record, window=WINDOW, hop=HOP):
             'amplitude_error_max': float(np.max(np.abs(amplitude_error))),
             'amplitude_error_rms': float(np.sqrt(np.mean(amplitude_error ** 2))),
             'amplitude_error_max_sigmas': float(np.max(np.abs(amplitude_error) / sigma)),
-            'phase_error_max_rad': float(np.max(np.abs(phase_error[clear]))) if clear.any() else None,
+            'phase_error_max_rad':
+                float(np.max(np.abs(phase_error[clear]))) if clear.any() else None,
             'phase_windows': int(clear.sum()),
             'sigma_median': float(np.median(sigma)),
             'bias_budget_max': float(np.max(bias)),
             # The error beyond the bias budget, in sigmas: at most SIGMAS.
             'amplitude_excess_sigmas': float(np.max((np.abs(amplitude_error) - bias) / sigma)),
-            'phase_excess_sigmas': float(np.max((np.abs(phase_error[clear]) * np.abs(true[clear]) - bias[clear])
-                                                / sigma[clear])) if clear.any() else None,
+            'phase_excess_sigmas':
+                float(np.max((np.abs(phase_error[clear]) * np.abs(true[clear]) - bias[clear])
+                             / sigma[clear])) if clear.any() else None,
             # Efficiency: the scatter of the amplitude about the truth and the uncertainty the
             # tracker reports, both against the bound (meaningful where the bias is small).
             'scatter_over_sigma': float(np.std(amplitude_error) / np.median(sigma)),
@@ -233,7 +258,7 @@ def evaluate(record, window=WINDOW, hop=HOP):
     return summary
 
 
-def step_latency(record, rows, window):
+def step_latency(record: Record, rows: list[Row], window: float) -> dict:
     """For each amplitude step of order ``record.orders[0]``: the time from the step to the
     arrival of the first estimate that has crossed half of it (arrival: the sample that
     completes its window), and that estimate's stamp relative to the step."""
@@ -252,12 +277,14 @@ def step_latency(record, rows, window):
                 stamps.append(e.time - t_step)
                 break
     speed = float(np.mean(np.diff(record.angle)) * SAMPLE_RATE)
-    return {'steps': len(latencies), 'latency_max_s': max(latencies), 'latency_median_s': float(np.median(latencies)),
+    return {'steps': len(latencies), 'latency_max_s': max(latencies),
+            'latency_median_s': float(np.median(latencies)),
             'stamp_offset_min_s': min(stamps), 'stamp_offset_max_s': max(stamps),
-            'speed_rpm': speed / RPM, 'cycle_s': CYCLE / speed, 'window_half_width_s': 0.5 * window / speed}
+            'speed_rpm': speed / RPM, 'cycle_s': CYCLE / speed,
+            'window_half_width_s': 0.5 * window / speed}
 
 
-def run(seed=1, progress=None):
+def run(seed: int = 1, progress: Callable[[int, int], None] | None = None) -> list[dict]:
     """Every case, each from its own seeded generator."""
     results = []
     for i, case in enumerate(CASES):
@@ -267,28 +294,34 @@ def run(seed=1, progress=None):
     return results
 
 
-def format_results(results):
+def format_results(results: list[dict]) -> str:
     """The table of the README: per case and order, the largest amplitude and phase errors,
     the bias budget, the error beyond it in sigmas (at most SIGMAS), and the scatter against
     the bound; for the step, the latency."""
-    lines = [f'{"case":17} {"order":>5} {"windows":>7} {"sigma":>9} {"amp err max":>11} {"bias max":>9} '
-             f'{"excess":>6} {"phase err max":>13} {"excess":>6} {"scatter":>7}',
-             f'{"":17} {"":>5} {"":>7} {"(CRB)":>9} {"":>11} {"":>9} {"(sig)":>6} {"":>13} {"(sig)":>6} '
-             f'{"(sig)":>7}']
+    lines = [f'{"case":17} {"order":>5} {"windows":>7} {"sigma":>9} {"amp err max":>11} '
+             f'{"bias max":>9} {"excess":>6} {"phase err max":>13} {"excess":>6} {"scatter":>7}',
+             f'{"":17} {"":>5} {"":>7} {"(CRB)":>9} {"":>11} {"":>9} {"(sig)":>6} {"":>13} '
+             f'{"(sig)":>6} {"(sig)":>7}']
     for result in results:
         for o in result['orders']:
             phase, excess = '-', '-'
             if o['phase_error_max_rad'] is not None:
-                phase, excess = f'{o["phase_error_max_rad"]:.4f} rad', f'{o["phase_excess_sigmas"]:.2f}'
-            scatter = f'{o["scatter_over_sigma"]:.2f}' if o['bias_budget_max'] < o['sigma_median'] else '-'
-            lines.append(f'{result["case"]:17} {o["order"]:5g} {result["windows"]:7d} {o["sigma_median"]:9.2e} '
-                         f'{o["amplitude_error_max"]:11.2e} {o["bias_budget_max"]:9.2e} '
-                         f'{o["amplitude_excess_sigmas"]:6.2f} {phase:>13} {excess:>6} {scatter:>7}')
+                phase = f'{o["phase_error_max_rad"]:.4f} rad'
+                excess = f'{o["phase_excess_sigmas"]:.2f}'
+            scatter = '-'
+            if o['bias_budget_max'] < o['sigma_median']:
+                scatter = f'{o["scatter_over_sigma"]:.2f}'
+            lines.append(f'{result["case"]:17} {o["order"]:5g} {result["windows"]:7d} '
+                         f'{o["sigma_median"]:9.2e} {o["amplitude_error_max"]:11.2e} '
+                         f'{o["bias_budget_max"]:9.2e} {o["amplitude_excess_sigmas"]:6.2f} '
+                         f'{phase:>13} {excess:>6} {scatter:>7}')
         if 'latency' in result:
             latency = result['latency']
-            lines.append(f'{"":17} latency of {latency["steps"]} steps at {latency["speed_rpm"]:.0f} rpm: '
-                         f'max {latency["latency_max_s"]:.3f} s, median {latency["latency_median_s"]:.3f} s '
-                         f'(bound: cycle + half window = {latency["cycle_s"] + latency["window_half_width_s"]:.3f} s)'
-                         f'; stamped {latency["stamp_offset_min_s"]:.3f} .. {latency["stamp_offset_max_s"]:.3f} s '
-                         f'after the step')
+            bound = latency['cycle_s'] + latency['window_half_width_s']
+            lines.append(f'{"":17} latency of {latency["steps"]} steps at '
+                         f'{latency["speed_rpm"]:.0f} rpm: max {latency["latency_max_s"]:.3f} s, '
+                         f'median {latency["latency_median_s"]:.3f} s '
+                         f'(bound: cycle + half window = {bound:.3f} s); stamped '
+                         f'{latency["stamp_offset_min_s"]:.3f} .. '
+                         f'{latency["stamp_offset_max_s"]:.3f} s after the step')
     return '\n'.join(lines)

@@ -7,9 +7,11 @@ its exact end (edges interpolated), so orders that are multiples of 2 pi / windo
 orthogonal and strong neighbours do not leak in. The component of order k is
 ``amplitude * cos(k * angle + phase)`` with ``angle`` the unwrapped shaft angle (rad)."""
 import math
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from kdf_sim.common.units import CYCLE
 from kdf_sim.common.validation import InputError, in_range, positive
@@ -39,7 +41,8 @@ class OrderTracker:
     counted from angle 0 (the cycle start). The first window after a start (or a restart)
     gives no estimate: its mean is the reference for the next window's trend."""
 
-    def __init__(self, orders, window_angle=CYCLE, hop_angle=None):
+    def __init__(self, orders: Iterable[float], window_angle: float = CYCLE,
+                 hop_angle: float | None = None):
         self.orders = np.array([in_range(f'orders[{i}]', k, 0.0, 1000.0, low_open=True)
                                 for i, k in enumerate(orders)], dtype=float)
         if self.orders.size == 0:
@@ -49,13 +52,13 @@ class OrderTracker:
             'hop_angle', hop_angle, 0.0, self.window_angle, 'rad', low_open=True)
         self.reset()
 
-    def reset(self):
+    def reset(self) -> None:
         """Forgets all samples (after a time jump or a gap)."""
         self._t, self._a, self._x = [], [], []
         self._start = None
         self._previous = None  # (start, mean) of the last window, for the trend
 
-    def feed(self, time, angle, value):
+    def feed(self, time: ArrayLike, angle: ArrayLike, value: ArrayLike) -> list[OrderEstimate]:
         """Adds samples (scalars or arrays of equal length); returns the estimates of the
         windows they complete. Samples whose value or angle is not finite are skipped;
         a sample going back in time or in angle, or one more than a window of angle
@@ -65,19 +68,21 @@ class OrderTracker:
         x = np.atleast_1d(np.asarray(value, dtype=float))
         keep = np.isfinite(t) & np.isfinite(a) & np.isfinite(x)
         estimates = []
-        for ti, ai, xi in zip(t[keep].tolist(), a[keep].tolist(), x[keep].tolist()):
+        for ti, ai, xi in zip(t[keep].tolist(), a[keep].tolist(), x[keep].tolist(), strict=True):
             if self._push(ti, ai, xi):
                 estimates.extend(self._complete_windows())
         return estimates
 
-    def feed_sample(self, time, angle, value):
+    def feed_sample(self, time: float, angle: float, value: float) -> list[OrderEstimate]:
         """One sample (finite floats, as a live message brings them): the estimates of the
-        windows it completes. The same as ``feed`` of one sample, without its array overhead."""
+        windows it completes. The same as ``feed`` of one sample, without its array
+        overhead."""
         return self._complete_windows() if self._push(time, angle, value) else []
 
     def _push(self, ti, ai, xi):
         """Stores one sample; True if it completes a window."""
-        if self._t and (ti <= self._t[-1] or ai < self._a[-1] or ai - self._a[-1] > self.window_angle):
+        if self._t and (ti <= self._t[-1] or ai < self._a[-1]
+                        or ai - self._a[-1] > self.window_angle):
             self.reset()
         if self._start is None:
             self._start = math.ceil(ai / self.hop_angle) * self.hop_angle
@@ -94,8 +99,10 @@ class OrderTracker:
             mean = window_mean(t, a, x, self._start, end)
             # The signal's trend (a speed rising in a run-up) from the means of this window and
             # the last: means are blind to every order, so the estimate is too.
-            # The first window after a start has no such pair: it only seeds the next one's trend.
-            if self._previous is not None and math.isclose(self._start - self._previous[0], self.hop_angle):
+            # The first window after a start has no such pair: it only seeds the next one's
+            # trend.
+            if self._previous is not None and math.isclose(self._start - self._previous[0],
+                                                           self.hop_angle):
                 trend = (mean - self._previous[1]) / self.hop_angle
                 estimates.append(window_orders(t, a, x, self._start, end, self.orders, trend))
             self._previous = (self._start, mean)
@@ -114,11 +121,12 @@ class SpeedAngle:
     speed that is not finite get a NaN angle and are left out of the integral; a time going
     back restarts it."""
 
-    def __init__(self, start=0.0):
+    def __init__(self, start: float = 0.0):
         self.start = start
         self._last = None  # (time, speed, angle) of the last sample integrated
 
-    def feed_sample(self, time, speed):
+    def feed_sample(self, time: float, speed: float) -> float:
+        """The angle (rad) at one sample of time (s) and speed (rad/s)."""
         if not (math.isfinite(time) and math.isfinite(speed)):
             return math.nan
         if self._last is None or time <= self._last[0]:
@@ -129,10 +137,13 @@ class SpeedAngle:
         self._last = (time, speed, angle)
         return angle
 
-    def feed(self, time, speed):
+    def feed(self, time: ArrayLike, speed: ArrayLike) -> np.ndarray:
+        """The angles (rad) at samples of time (s) and speed (rad/s), scalars or arrays of
+        equal length."""
         t = np.atleast_1d(np.asarray(time, dtype=float))
         w = np.atleast_1d(np.asarray(speed, dtype=float))
-        return np.array([self.feed_sample(ti, wi) for ti, wi in zip(t.tolist(), w.tolist())])
+        return np.array([self.feed_sample(ti, wi)
+                         for ti, wi in zip(t.tolist(), w.tolist(), strict=True)])
 
 
 def _clip(t, a, x, start, end):
@@ -148,13 +159,14 @@ def _clip(t, a, x, start, end):
     return angles, values, times
 
 
-def window_mean(t, a, x, start, end):
+def window_mean(t: np.ndarray, a: np.ndarray, x: np.ndarray, start: float, end: float) -> float:
     """Mean over shaft angle of the piecewise-linear signal over [start, end]."""
     angles, values, _ = _clip(t, a, x, start, end)
     return float(np.sum(0.5 * (values[1:] + values[:-1]) * np.diff(angles)) / (end - start))
 
 
-def window_orders(t, a, x, start, end, orders, trend=0.0):
+def window_orders(t: np.ndarray, a: np.ndarray, x: np.ndarray, start: float, end: float,
+                  orders: np.ndarray, trend: float = 0.0) -> OrderEstimate:
     """Order estimate of the samples (``t``, ``a``, ``x``) over the angle window
     [``start``, ``end``]; the samples must cover the window. ``trend`` (signal unit per
     rad) is removed first, as a line through the window centre: a linear rise adds about
@@ -178,15 +190,18 @@ def window_orders(t, a, x, start, end, orders, trend=0.0):
     amplitudes = np.abs(coefficients)
     phases = np.angle(coefficients)
     inside = (a >= start) & (a <= end)
-    fitted = mean + np.real(coefficients[:, None] * np.exp(1j * orders[:, None] * a[inside])).sum(axis=0)
+    fitted = mean + np.real(coefficients[:, None]
+                            * np.exp(1j * orders[:, None] * a[inside])).sum(axis=0)
     residual = x[inside] - trend * (a[inside] - centre) - fitted
     n = max(int(inside.sum()), 1)
     sigma2 = float(np.mean(residual ** 2)) if inside.any() else math.nan
     amplitude_sd = math.sqrt(2.0 * sigma2 / n)
     duration = times[-1] - times[0]
-    fluctuation = np.sum(((x0 - mean) ** 2 + (x0 - mean) * slope * h + (slope * h) ** 2 / 3.0) * h) / width
+    fluctuation = np.sum(((x0 - mean) ** 2 + (x0 - mean) * slope * h
+                          + (slope * h) ** 2 / 3.0) * h) / width
     return OrderEstimate(
-        time=float(np.interp(centre, angles, times)), angle=centre, speed=width / duration if duration > 0 else math.nan,
+        time=float(np.interp(centre, angles, times)), angle=centre,
+        speed=width / duration if duration > 0 else math.nan,
         window_angle=width, window_duration=duration, orders=orders.copy(), amplitudes=amplitudes,
         phases=phases, amplitude_uncertainties=np.full(orders.shape, amplitude_sd),
         # A phase is no better known than the whole circle: an absent order's is pi.
@@ -194,7 +209,9 @@ def window_orders(t, a, x, start, end, orders, trend=0.0):
         overall_level=math.sqrt(max(fluctuation, 0.0)))
 
 
-def track(time, angle, value, orders, window_angle=CYCLE, hop_angle=None, chunk=100_000, progress=None):
+def track(time: np.ndarray, angle: np.ndarray, value: np.ndarray, orders: Iterable[float],
+          window_angle: float = CYCLE, hop_angle: float | None = None, chunk: int = 100_000,
+          progress: Callable[[int, int], None] | None = None) -> list[OrderEstimate]:
     """Offline order tracking of a whole record, fed in chunks (the same estimates as the
     live tracker); ``progress(done, total)`` after each chunk."""
     tracker = OrderTracker(orders, window_angle, hop_angle)

@@ -11,6 +11,7 @@ The comparison has two parts, each made independent of the start of the record:
 Each part's residual is scaled by its measured RMS and its number of points, so both weigh
 alike whatever their size."""
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,18 +29,20 @@ BINS = 180  # over 4 pi of carrier angle
 class Recording:
     """What a fit needs of a rig recording: the samples (``read_rig_bag``) and the operation
     it ran: the set-point as a schedule, eccentricity and phase, the sample rate."""
-    data: dict
+    data: dict[str, np.ndarray]
     schedule: R.SpeedSchedule
     eccentricity: float
     phase: float
     sample_rate: float
 
     @property
-    def duration(self):
+    def duration(self) -> float:
+        """The recording's length (s): from its first sample to a sample period after its
+        last."""
         return float(self.data['time'][-1] - self.data['time'][0]) + 1.0 / self.sample_rate
 
 
-def recording(data):
+def recording(data: dict[str, np.ndarray]) -> Recording:
     """A Recording of ``read_rig_bag`` arrays; the set-point schedule from the recorded
     set-point, with breakpoints every 10 ms (it is piecewise linear)."""
     t = data['time'] - data['time'][0] + (data['time'][1] - data['time'][0])
@@ -48,12 +51,13 @@ def recording(data):
     times = np.concatenate(([0.0], t[::stride], [t[-1]]))
     setpoint = np.concatenate(([data['speed_setpoint'][0]], data['speed_setpoint'][::stride],
                                [data['speed_setpoint'][-1]]))
-    return Recording(data=dict(data, time=t), schedule=R.SpeedSchedule(times.tolist(), (setpoint / RPM).tolist()),
-                     eccentricity=float(np.median(data['eccentricity'])), phase=float(np.median(data['phase'])),
-                     sample_rate=rate)
+    return Recording(data=dict(data, time=t),
+                     schedule=R.SpeedSchedule(times.tolist(), (setpoint / RPM).tolist()),
+                     eccentricity=float(np.median(data['eccentricity'])),
+                     phase=float(np.median(data['phase'])), sample_rate=rate)
 
 
-def hold_mask(rec):
+def hold_mask(rec: Recording) -> np.ndarray:
     """Samples of the first constant set-point (after 0.2 s): where the trace is compared."""
     setpoint = rec.data['speed_setpoint']
     constant = np.abs(setpoint - setpoint[0]) < 1e-6 * max(abs(setpoint[0]), 1.0)
@@ -62,12 +66,12 @@ def hold_mask(rec):
     mask[int(0.2 * rec.sample_rate):end] = True
     angle = rec.data['carrier_angle'][mask]
     if angle.size < 2 or angle[-1] - angle[0] < 3 * CYCLE:
-        raise InputError('BAG', 'the recording needs a constant set-point of at least three engine cycles at its '
-                                'start (kdf rig holds 600 rpm for 2 s)')
+        raise InputError('BAG', 'the recording needs a constant set-point of at least three '
+                                'engine cycles at its start (kdf rig holds 600 rpm for 2 s)')
     return mask
 
 
-def synchronous_average(angle, torque):
+def synchronous_average(angle: np.ndarray, torque: np.ndarray) -> np.ndarray:
     """Mean of ``torque`` in BINS bins of the carrier angle modulo one cycle (4 pi)."""
     bins = np.floor(np.mod(angle, CYCLE) / CYCLE * BINS).astype(int) % BINS
     counts = np.bincount(bins, minlength=BINS)
@@ -75,23 +79,28 @@ def synchronous_average(angle, torque):
     return sums / np.maximum(counts, 1)
 
 
-def cuts(time, angle, torque):
+def cuts(time: np.ndarray, angle: np.ndarray,
+         torque: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(speed rpm, amplitudes [window, order]) of the CUT_ORDERS of the torque over angle."""
     estimates = track(time, angle, torque, list(CUT_ORDERS), CYCLE, CYCLE / 2)
     if not estimates:
         return np.zeros(0), np.zeros((0, len(CUT_ORDERS)))
-    return np.array([e.speed / RPM for e in estimates]), np.array([e.amplitudes for e in estimates])
+    return (np.array([e.speed / RPM for e in estimates]),
+            np.array([e.amplitudes for e in estimates]))
 
 
-def features(time, angle, torque, mask):
-    """The trace (synchronous average over the hold) and the cuts over the rest."""
+def features(time: np.ndarray, angle: np.ndarray, torque: np.ndarray,
+             mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The trace (synchronous average over the hold ``mask``) and the cuts over the rest:
+    (trace, speed rpm, amplitudes [window, order])."""
     ramp = ~mask
     ramp[:int(np.argmax(mask))] = False
     speed, amplitudes = cuts(time[ramp], angle[ramp], torque[ramp])
     return synchronous_average(angle[mask], torque[mask]), speed, amplitudes
 
 
-def simulate(rec, rig, step=R.STEP, settle=1.0):
+def simulate(rec: Recording, rig: R.RigParameters, step: float = R.STEP,
+             settle: float = 1.0) -> dict[str, np.ndarray]:
     """The rig model run as the recording ran (its schedule, e and phase, duration, rate)."""
     rig = rig.with_values(eccentricity=rec.eccentricity, phase=rec.phase)
     return R.simulate(rig, rec.schedule, rec.duration, rec.sample_rate, step, settle)
@@ -100,45 +109,53 @@ def simulate(rec, rig, step=R.STEP, settle=1.0):
 class Comparison:
     """The measured features of a recording, and the residuals of a model run against them."""
 
-    def __init__(self, rec):
+    def __init__(self, rec: Recording):
         self.rec = rec
         self.mask = hold_mask(rec)
         d = rec.data
-        self.trace, self.speed, self.amplitudes = features(d['time'], d['carrier_angle'], d['torque_sensor_torque'],
-                                                           self.mask)
+        self.trace, self.speed, self.amplitudes = features(
+            d['time'], d['carrier_angle'], d['torque_sensor_torque'], self.mask)
         if self.speed.size < 4:
-            raise InputError('BAG', 'the recording needs a set-point ramp after its hold for the order cuts '
-                                    f'(got {self.speed.size} windows)')
+            raise InputError('BAG', 'the recording needs a set-point ramp after its hold for the '
+                                    f'order cuts (got {self.speed.size} windows)')
         self.trace_scale = float(np.sqrt(np.mean(self.trace ** 2)) * math.sqrt(self.trace.size))
-        self.cut_scale = float(np.sqrt(np.mean(self.amplitudes ** 2)) * math.sqrt(self.amplitudes.size))
+        self.cut_scale = float(np.sqrt(np.mean(self.amplitudes ** 2))
+                               * math.sqrt(self.amplitudes.size))
 
-    def model_features(self, signals):
-        trace, speed, amplitudes = features(signals['time'], signals['carrier_angle'], signals['torque_sensor'],
+    def model_features(self, signals: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """The model's trace, and its cuts at the measured windows' speeds [window, order]."""
+        trace, speed, amplitudes = features(signals['time'], signals['carrier_angle'],
+                                            signals['torque_sensor'],
                                             self.mask[:signals['time'].size])
-        # The model's cuts at the measured windows' speeds.
-        matched = np.column_stack([np.interp(self.speed, speed, amplitudes[:, j]) for j in range(len(CUT_ORDERS))])
+        matched = np.column_stack([np.interp(self.speed, speed, amplitudes[:, j])
+                                   for j in range(len(CUT_ORDERS))])
         return trace, matched
 
-    def residuals(self, signals):
+    def residuals(self, signals: dict[str, np.ndarray]) -> np.ndarray:
+        """The scaled residuals of trace and cuts, one vector (the least-squares objective)."""
         trace, amplitudes = self.model_features(signals)
         return np.concatenate([(trace - self.trace) / self.trace_scale,
                                ((amplitudes - self.amplitudes) / self.cut_scale).ravel()])
 
-    def correlations(self, signals):
+    def correlations(self, signals: dict[str, np.ndarray]) -> dict[str, float]:
         """Pearson correlation of model and measurement: the torque over the hold (the model
         taken at the measured carrier angles) and each order cut."""
         d = self.rec.data
         measured = d['torque_sensor_torque'][self.mask]
-        model = np.interp(d['carrier_angle'][self.mask], signals['carrier_angle'], signals['torque_sensor'])
+        model = np.interp(d['carrier_angle'][self.mask], signals['carrier_angle'],
+                          signals['torque_sensor'])
         trace, amplitudes = self.model_features(signals)
         result = {'torque_trace': float(np.corrcoef(measured, model)[0, 1]),
                   'synchronous_average': float(np.corrcoef(self.trace, trace)[0, 1])}
         for j, k in enumerate(CUT_ORDERS):
-            result[f'order_{k:g}'] = float(np.corrcoef(self.amplitudes[:, j], amplitudes[:, j])[0, 1])
+            result[f'order_{k:g}'] = float(np.corrcoef(self.amplitudes[:, j],
+                                                       amplitudes[:, j])[0, 1])
         return result
 
 
-def estimate(rec, start, names, max_evaluations=60, progress=None):
+def estimate(rec: Recording, start: R.RigParameters, names: Sequence[str],
+             max_evaluations: int = 60,
+             progress: Callable[[int, int], None] | None = None) -> tuple[R.RigParameters, dict]:
     """Least squares (trust region, within ``R.BOUNDS``) of the rig parameters ``names`` from
     the model ``start`` to the recording. Returns (fitted RigParameters, report dict) with
     estimates, 95 % intervals from the Jacobian at the solution (residuals taken as
@@ -155,7 +172,7 @@ def estimate(rec, start, names, max_evaluations=60, progress=None):
     evaluations = [0]
 
     def model(x):
-        return start.with_values(**{n: float(v) for n, v in zip(names, x * scale)})
+        return start.with_values(**{n: float(v) for n, v in zip(names, x * scale, strict=True)})
 
     def fun(x):
         evaluations[0] += 1
@@ -181,7 +198,7 @@ def estimate(rec, start, names, max_evaluations=60, progress=None):
         'fitted': {n: {'estimate': float(getattr(fitted, n)), 'start': float(getattr(start, n)),
                        'sd': float(s), 'ci95': [float(getattr(fitted, n) - 1.96 * s),
                                                 float(getattr(fitted, n) + 1.96 * s)],
-                       'bounds': list(R.BOUNDS[n])} for n, s in zip(names, sd)},
+                       'bounds': list(R.BOUNDS[n])} for n, s in zip(names, sd, strict=True)},
         'cost_start': float(0.5 * initial @ initial), 'cost_final': float(result.cost),
         'evaluations': evaluations[0], 'status': result.message,
         'correlation': comparison.correlations(signals),

@@ -12,7 +12,9 @@ Topics (stamped with the sample time; the bag time of each message is its stamp)
 import math
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -20,20 +22,25 @@ from kdf_analysis.bags.reader import reading
 from kdf_sim.common.units import wrap_phase
 from kdf_sim.common.validation import InputError
 
+if TYPE_CHECKING:  # rosbags is imported where a bag is opened, not with this module
+    from rosbags.typesys.store import Typestore
+
 JOINT_STATES = '/joint_states'
 MEASUREMENTS = '/rig/measurements'
 MEASUREMENT_TYPE = 'kdf_msgs/msg/RigMeasurement'
 JOINTS = ('stand_flywheel', 'carrier', 'planet', 'flywheel')
-FIELDS = ('torque_sensor_torque', 'rod_force', 'carrier_angle', 'carrier_speed', 'stand_acceleration',
-          'stand_speed', 'speed_setpoint', 'motor_torque', 'eccentricity', 'phase')
+FIELDS = ('torque_sensor_torque', 'rod_force', 'carrier_angle', 'carrier_speed',
+          'stand_acceleration', 'stand_speed', 'speed_setpoint', 'motor_torque', 'eccentricity',
+          'phase')
 STORAGES = ('mcap', 'sqlite3')
 
 
-def message_definition(msgtype):
+def message_definition(msgtype: str) -> str:
     """The .msg text of an installed interface (``pkg/msg/Name``): from the ament prefixes,
     or this interpreter's prefix where the kdf_msgs build installs it."""
     package, _, name = msgtype.partition('/msg/')
-    prefixes = [p for p in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p] + [sys.prefix]
+    ament = os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)
+    prefixes = [p for p in ament if p] + [sys.prefix]
     for prefix in prefixes:
         path = Path(prefix) / 'share' / package / 'msg' / f'{name}.msg'
         if path.exists():
@@ -41,7 +48,7 @@ def message_definition(msgtype):
     raise InputError('kdf_msgs', f'{msgtype} is not installed (run make setup)')
 
 
-def typestore():
+def typestore() -> 'Typestore':
     """The rosbags typestore of ROS 2 Jazzy with kdf's rig message registered."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
     store = get_typestore(Stores.ROS2_JAZZY)
@@ -53,7 +60,8 @@ class RigBagWriter:
     """Writes rig signals (``kdf_sim.rig`` dicts) into a new bag; a context manager that
     closes the bag (index, summary, metadata) whatever ends the block."""
 
-    def __init__(self, path, storage='mcap', eccentricity=0.0, phase=0.0):
+    def __init__(self, path: str | Path, storage: str = 'mcap', eccentricity: float = 0.0,
+                 phase: float = 0.0):
         from rosbags.rosbag2 import StoragePlugin, Writer
         if storage not in STORAGES:
             raise InputError('--storage', f'{storage!r} is not one of {", ".join(STORAGES)}')
@@ -66,22 +74,24 @@ class RigBagWriter:
         self.eccentricity, self.phase = eccentricity, phase
         self.messages = 0
 
-    def __enter__(self):
+    def __enter__(self) -> 'RigBagWriter':
         self.writer.open()
         types = self.store.types
         self.JointState = types['sensor_msgs/msg/JointState']
         self.Measurement = types[MEASUREMENT_TYPE]
         self.Header = types['std_msgs/msg/Header']
         self.Time = types['builtin_interfaces/msg/Time']
-        self.joints = self.writer.add_connection(JOINT_STATES, self.JointState.__msgtype__, typestore=self.store)
-        self.measurements = self.writer.add_connection(MEASUREMENTS, MEASUREMENT_TYPE, typestore=self.store)
+        self.joints = self.writer.add_connection(JOINT_STATES, self.JointState.__msgtype__,
+                                                 typestore=self.store)
+        self.measurements = self.writer.add_connection(MEASUREMENTS, MEASUREMENT_TYPE,
+                                                       typestore=self.store)
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> bool:
         self.writer.close()
         return False
 
-    def write(self, signals, r_pg, start_s=0.0):
+    def write(self, signals: dict[str, np.ndarray], r_pg: float, start_s: float = 0.0) -> None:
         """Writes the samples of one chunk of signals (times ``start_s + signals['time']``);
         ``r_pg`` (m) turns the mesh force into its torque on the planet."""
         serialize = self.store.serialize_cdr
@@ -90,16 +100,20 @@ class RigBagWriter:
         flywheel = s['carrier_angle'] + wrap_phase(s['flywheel_angle'] - s['carrier_angle'])
         for i, t in enumerate(s['time'].tolist()):
             ns = int(round((start_s + t) * 1e9))
-            header = self.Header(stamp=self.Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000), frame_id='rig')
+            stamp = self.Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
+            header = self.Header(stamp=stamp, frame_id='rig')
             joint_state = self.JointState(
                 header=header, name=list(JOINTS),
-                position=np.array([s['stand_angle'][i], s['carrier_angle'][i], s['planet_angle'][i], flywheel[i]]),
-                velocity=np.array([s['stand_speed'][i], s['carrier_speed'][i], s['planet_speed'][i],
-                                   s['flywheel_speed'][i]]),
-                effort=np.array([s['motor_torque'][i], s['torque_sensor'][i], -s['mesh_force'][i] * r_pg, math.nan]))
+                position=np.array([s['stand_angle'][i], s['carrier_angle'][i],
+                                   s['planet_angle'][i], flywheel[i]]),
+                velocity=np.array([s['stand_speed'][i], s['carrier_speed'][i],
+                                   s['planet_speed'][i], s['flywheel_speed'][i]]),
+                effort=np.array([s['motor_torque'][i], s['torque_sensor'][i],
+                                 -s['mesh_force'][i] * r_pg, math.nan]))
             measurement = self.Measurement(
-                header=header, torque_sensor_torque=s['torque_sensor'][i], rod_force=s['rod_force'][i],
-                carrier_angle=s['carrier_angle'][i], carrier_speed=s['carrier_speed'][i],
+                header=header, torque_sensor_torque=s['torque_sensor'][i],
+                rod_force=s['rod_force'][i], carrier_angle=s['carrier_angle'][i],
+                carrier_speed=s['carrier_speed'][i],
                 stand_acceleration=s['stand_acceleration'][i], stand_speed=s['stand_speed'][i],
                 speed_setpoint=s['speed_setpoint'][i], motor_torque=s['motor_torque'][i],
                 eccentricity=self.eccentricity, phase=self.phase)
@@ -108,7 +122,8 @@ class RigBagWriter:
             self.messages += 2
 
 
-def read_rig_bag(bag, progress=None):
+def read_rig_bag(bag: str | Path,
+                 progress: Callable[[int, int], None] | None = None) -> dict[str, np.ndarray]:
     """The ``/rig/measurements`` of a bag as arrays: ``time`` (s, header stamps) and every
     field of RigMeasurement (``torque_sensor_torque`` ...), in time order. InputError for a
     bag without them."""
@@ -117,11 +132,14 @@ def read_rig_bag(bag, progress=None):
         connections = [c for c in reader.connections if c.topic == MEASUREMENTS]
         if not connections:
             topics = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
-            raise InputError('BAG', f'{bag} has no {MEASUREMENTS} (a rig recording of kdf rig); topics: {topics}')
+            raise InputError('BAG', f'{bag} has no {MEASUREMENTS} (a rig recording of kdf rig); '
+                                    f'topics: {topics}')
         if connections[0].msgtype != MEASUREMENT_TYPE:
-            raise InputError('BAG', f'{MEASUREMENTS} holds {connections[0].msgtype}, not {MEASUREMENT_TYPE}')
+            raise InputError('BAG', f'{MEASUREMENTS} holds {connections[0].msgtype}, '
+                                    f'not {MEASUREMENT_TYPE}')
         total = sum(c.msgcount for c in connections) or 1
-        for done, (connection, _, raw) in enumerate(reader.messages(connections=connections), start=1):
+        messages = reader.messages(connections=connections)
+        for done, (connection, _, raw) in enumerate(messages, start=1):
             msg = reader.deserialize(raw, connection.msgtype)
             columns['time'].append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
             for name in FIELDS:

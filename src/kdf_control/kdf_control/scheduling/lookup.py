@@ -5,21 +5,28 @@ so that no interpolation runs the long way round; inputs outside the grid are cl
 its edges. Tables come from the YAML file of ``kdf table`` or from flat ROS parameters
 (axes plus a row-major grid, one row per speed)."""
 import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from kdf_sim.common.config import load_config
 from kdf_sim.common.validation import InputError, finite
 from kdf_sim.models.designs import Design
 from kdf_sim.models.mechanism import Geometry, Masses
 
+if TYPE_CHECKING:  # for an annotation only: table imports this module
+    from kdf_control.scheduling.table import LookupTable
+
 # What ``kdf table`` writes; the controller needs the first five.
 REQUIRED_KEYS = ('speed_rpm', 'load', 'eccentricity', 'phase', 'eccentricity_max')
-TABLE_KEYS = REQUIRED_KEYS + ('format', 'engine', 'phase_period', 'geometry', 'masses', 'saturated',
-                              'relative_residual', 'main_order_residual')
+TABLE_KEYS = REQUIRED_KEYS + ('format', 'engine', 'phase_period', 'geometry', 'masses',
+                              'saturated', 'relative_residual', 'main_order_residual')
 
 
-def read_table_file(path):
+def read_table_file(path: str | Path) -> dict:
     """The mapping in a table file, with every required key and no unknown one (a misspelt key
     would otherwise be ignored)."""
     data = load_config(path, 'table', 'a lookup table')
@@ -27,14 +34,15 @@ def read_table_file(path):
         raise InputError('table', f'{path} does not hold a lookup table')
     for key in data:
         if key not in TABLE_KEYS:
-            raise InputError(f'table.{key}', f'unknown key in {path} (allowed: {", ".join(TABLE_KEYS)})')
+            raise InputError(f'table.{key}',
+                             f'unknown key in {path} (allowed: {", ".join(TABLE_KEYS)})')
     for key in REQUIRED_KEYS:
         if key not in data:
             raise InputError(f'table.{key}', f'missing in {path}')
     return data
 
 
-def recorded_design(data, path):
+def recorded_design(data: dict, path: str | Path) -> Design | None:
     """The design a table file records (geometry, masses, e_max, engine), or None when it does
     not record one (a table made elsewhere)."""
     if not {'geometry', 'masses', 'engine'} <= set(data):
@@ -44,11 +52,11 @@ def recorded_design(data, path):
             raise InputError(f'table.{key}', f'must be a mapping, got {type(data[key]).__name__}')
         for name in data[key]:
             if name not in kind.__dataclass_fields__:
-                raise InputError(f'table.{key}.{name}', f'unknown field (allowed: '
-                                                        f'{", ".join(kind.__dataclass_fields__)})')
+                allowed = ', '.join(kind.__dataclass_fields__)
+                raise InputError(f'table.{key}.{name}', f'unknown field (allowed: {allowed})')
     try:
-        return Design(engine=data['engine'], geometry=Geometry(**data['geometry']), masses=Masses(**data['masses']),
-                      eccentricity_max=data['eccentricity_max'])
+        return Design(engine=data['engine'], geometry=Geometry(**data['geometry']),
+                      masses=Masses(**data['masses']), eccentricity_max=data['eccentricity_max'])
     except InputError as error:
         raise error.within('', 'table') from None
     except TypeError as error:
@@ -56,7 +64,13 @@ def recorded_design(data, path):
 
 
 class Lookup:
-    def __init__(self, speed_rpm, load, eccentricity, phase, eccentricity_max, phase_period=2 * math.pi):
+    """A table of eccentricity (m) and phase (rad) over ``speed_rpm`` (rpm) and ``load``
+    (0 .. 1), grids with one row per speed; ``eccentricity_max`` (m) bounds it, and phases are
+    equivalent modulo ``phase_period`` (rad). ``design`` is the mechanism it was made for,
+    where it is known."""
+
+    def __init__(self, speed_rpm: ArrayLike, load: ArrayLike, eccentricity: ArrayLike,
+                 phase: ArrayLike, eccentricity_max: float, phase_period: float = 2 * math.pi):
         self.speed_rpm = _axis('speed_rpm', speed_rpm)
         self.load = _axis('load', load)
         shape = (self.speed_rpm.size, self.load.size)
@@ -64,55 +78,61 @@ class Lookup:
         self.phase = _grid('phase', phase, shape)
         self.eccentricity_max = finite('table.eccentricity_max', eccentricity_max)
         if self.eccentricity_max <= 0:
-            raise InputError('table.eccentricity_max', f'must be > 0 m, got {self.eccentricity_max:g}')
+            raise InputError('table.eccentricity_max',
+                             f'must be > 0 m, got {self.eccentricity_max:g}')
         bad = (self.eccentricity < 0) | (self.eccentricity > self.eccentricity_max * (1 + 1e-9))
         if bad.any():
             i, j = np.argwhere(bad)[0]
-            raise InputError(f'table.eccentricity[{i}][{j}]', f'must be in [0, {self.eccentricity_max:g}] m, '
-                                                        f'got {self.eccentricity[i, j]:g}')
+            raise InputError(f'table.eccentricity[{i}][{j}]',
+                             f'must be in [0, {self.eccentricity_max:g}] m, '
+                             f'got {self.eccentricity[i, j]:g}')
         self.phase_period = finite('table.phase_period', phase_period)
         if self.phase_period <= 0:
             raise InputError('table.phase_period', f'must be > 0 rad, got {self.phase_period:g}')
         self.design = None  # the mechanism the table was made for, where it is known
 
     @classmethod
-    def from_file(cls, path):
+    def from_file(cls, path: str | Path) -> 'Lookup':
         """The table in a file of ``kdf table``, with the design it records (checked too)."""
         data = read_table_file(path)
-        lookup = cls(data['speed_rpm'], data['load'], data['eccentricity'], data['phase'], data['eccentricity_max'],
-                     data.get('phase_period', 2 * math.pi))
+        lookup = cls(data['speed_rpm'], data['load'], data['eccentricity'], data['phase'],
+                     data['eccentricity_max'], data.get('phase_period', 2 * math.pi))
         lookup.design = recorded_design(data, path)
         return lookup
 
     @classmethod
-    def from_table(cls, table):
-        """From a ``kdf_control.table.LookupTable``."""
-        lookup = cls(table.speed_rpm, table.load, table.eccentricity, table.phase, table.design.eccentricity_max,
-                     table.phase_period)
+    def from_table(cls, table: 'LookupTable') -> 'Lookup':
+        """From a ``kdf_control.scheduling.table.LookupTable``."""
+        lookup = cls(table.speed_rpm, table.load, table.eccentricity, table.phase,
+                     table.design.eccentricity_max, table.phase_period)
         lookup.design = table.design
         return lookup
 
     @classmethod
-    def from_flat(cls, speed_rpm, load, eccentricity, phase, eccentricity_max, phase_period):
+    def from_flat(cls, speed_rpm: Sequence[float], load: Sequence[float],
+                  eccentricity: Sequence[float], phase: Sequence[float], eccentricity_max: float,
+                  phase_period: float) -> 'Lookup':
         """From ROS parameters: axes and row-major grids (row = speed) as flat lists."""
         rows, columns = len(speed_rpm), len(load)
         for name, values in (('eccentricity', eccentricity), ('phase', phase)):
             if len(values) != rows * columns:
-                raise InputError(f'table.{name}', f'needs {rows} x {columns} = {rows * columns} values '
-                                                  f'(speed_rpm x load), got {len(values)}')
-        return cls(speed_rpm, load, np.reshape(eccentricity, (rows, columns)), np.reshape(phase, (rows, columns)),
-                   eccentricity_max, phase_period)
+                raise InputError(f'table.{name}',
+                                 f'needs {rows} x {columns} = {rows * columns} values '
+                                 f'(speed_rpm x load), got {len(values)}')
+        return cls(speed_rpm, load, np.reshape(eccentricity, (rows, columns)),
+                   np.reshape(phase, (rows, columns)), eccentricity_max, phase_period)
 
-    def at(self, speed_rpm, load):
+    def at(self, speed_rpm: float, load: float) -> tuple[float, float]:
         """(eccentricity in m, phase in rad) at the operating point, clamped to the grid."""
         i, u = _cell(self.speed_rpm, speed_rpm)
         j, v = _cell(self.load, load)
         weights = ((1 - u) * (1 - v), (1 - u) * v, u * (1 - v), u * v)
         cells = ((i, j), (i, j + 1), (i + 1, j), (i + 1, j + 1))
-        e = sum(w * self.eccentricity[c] for w, c in zip(weights, cells))
+        e = sum(w * self.eccentricity[c] for w, c in zip(weights, cells, strict=True))
         # Phase: the weighted mean of unit vectors on the circle of period phase_period.
         scale = 2 * math.pi / self.phase_period
-        z = sum(w * np.exp(1j * scale * self.phase[c]) for w, c in zip(weights, cells))
+        z = sum(w * np.exp(1j * scale * self.phase[c])
+                for w, c in zip(weights, cells, strict=True))
         return float(e), float(np.angle(z) / scale)
 
     def full_compensation_speed(self, load: float) -> float | None:
@@ -146,8 +166,8 @@ def _grid(field, values, shape):
         for i, row in enumerate(values):
             if not isinstance(row, list) or len(row) != shape[1]:
                 size = len(row) if isinstance(row, list) else 'a scalar'
-                raise InputError(f'table.{field}[{i}]', f'must be a row of {shape[1]} values (one per load), '
-                                                        f'got {size}')
+                raise InputError(f'table.{field}[{i}]',
+                                 f'must be a row of {shape[1]} values (one per load), got {size}')
     try:
         values = np.asarray(values, dtype=float)
     except (TypeError, ValueError):
@@ -158,5 +178,6 @@ def _grid(field, values, shape):
     holes = ~np.isfinite(values)
     if holes.any():
         i, j = np.argwhere(holes)[0]
-        raise InputError(f'table.{field}[{i}][{j}]', 'is not a finite number (a hole in the table)')
+        raise InputError(f'table.{field}[{i}][{j}]',
+                         'is not a finite number (a hole in the table)')
     return values

@@ -11,15 +11,19 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.optimize import least_squares
 
 from kdf_sim.common.units import wrap_phase
 from kdf_sim.common.validation import InputError, in_range
+from kdf_sim.models.designs import Design
+from kdf_sim.models.engine import SliderCrankEngine
 from kdf_sim.models.mechanism import dynamics
 
 # Parameters that can be fitted, besides eccentricity and phase: the design's names.
-DESIGN_PARAMETERS = ('flywheel', 'planet_mass', 'planet_inertia', 'pin_mass', 'rod_mass', 'rod_inertia',
-                     'counterweight_inertia', 'r_cg', 'r_pg', 'crank_radius', 'rod_length')
+DESIGN_PARAMETERS = ('flywheel', 'planet_mass', 'planet_inertia', 'pin_mass', 'rod_mass',
+                     'rod_inertia', 'counterweight_inertia', 'r_cg', 'r_pg', 'crank_radius',
+                     'rod_length')
 
 
 @dataclass
@@ -39,22 +43,25 @@ class Synthesis:
     evaluations: int
 
     @property
-    def relative_residual(self):
+    def relative_residual(self) -> float:
         """RMS of the residual over the RMS of the demand (0: exact, 1: nothing compensated)."""
         return self.residual_rms / self.demand_rms if self.demand_rms > 0 else 0.0
 
 
-def mechanism_torque(design, eccentricity, phase, phi, speed):
+def mechanism_torque(design: Design, eccentricity: float, phase: float, phi: np.ndarray,
+                     speed: float) -> np.ndarray:
     """Drive torque of the mechanism (N m) at uniform ``speed`` (rad/s) over ``phi``."""
     return dynamics(design.geometry, design.masses, eccentricity, phase, phi).drive_torque(speed)
 
 
-def main_order_coefficient(values, phi, order):
+def main_order_coefficient(values: np.ndarray, phi: np.ndarray, order: float) -> complex:
     """Complex coefficient c of ``Re(c exp(j order phi))`` in samples over whole periods."""
     return 2.0 * np.mean(values * np.exp(-1j * order * phi))
 
 
-def synthesise(design, phi, demand, speed, free=None, start=None):
+def synthesise(design: Design, phi: ArrayLike, demand: ArrayLike, speed: float,
+               free: dict[str, tuple[float, float]] | None = None,
+               start: dict[str, float] | None = None) -> Synthesis:
     """Fits eccentricity, phase and the ``free`` design parameters ({name: (low, high)})
     so that the mechanism's drive torque at ``speed`` matches ``demand`` (N m, at the
     angles ``phi``, uniform over whole periods of the mechanism, endpoint excluded).
@@ -64,7 +71,8 @@ def synthesise(design, phi, demand, speed, free=None, start=None):
     free = dict(free or {})
     for name in free:
         if name not in DESIGN_PARAMETERS:
-            raise InputError(f'free.{name}', f'is not a parameter (allowed: {", ".join(DESIGN_PARAMETERS)})')
+            raise InputError(f'free.{name}',
+                             f'is not a parameter (allowed: {", ".join(DESIGN_PARAMETERS)})')
         low, high = free[name]
         in_range(f'free.{name}', high, low, math.inf)
     phi = np.asarray(phi, dtype=float)
@@ -80,12 +88,14 @@ def synthesise(design, phi, demand, speed, free=None, start=None):
     names = ['eccentricity', 'phase'] + list(free)
     low = np.array([0.0, -np.inf] + [free[n][0] for n in free])
     high = np.array([e_max, np.inf] + [free[n][1] for n in free])
-    current = {**{n: design_value(design, n) for n in free}, **{n: v for n, v in start.items() if n in free}}
+    current = {**{n: design_value(design, n) for n in free},
+               **{n: v for n, v in start.items() if n in free}}
     x0 = np.array([min(max(e0, 0.0), e_max), beta0] + [current[n] for n in free])
     x0 = np.clip(x0, low, high)
 
-    def residual(x):
-        trial = design.with_parameters(**dict(zip(names[2:], x[2:]))) if free else design
+    def residual(x: np.ndarray) -> np.ndarray:
+        trial = (design.with_parameters(**dict(zip(names[2:], x[2:], strict=True))) if free
+                 else design)
         try:
             return mechanism_torque(trial, x[0], x[1], phi, speed) - demand
         except InputError:
@@ -94,35 +104,39 @@ def synthesise(design, phi, demand, speed, free=None, start=None):
 
     scale = np.where(np.isfinite(high - low), np.abs(high - low), 1.0)
     scale[0], scale[1] = max(e_max, 1e-6), 1.0
-    fit = least_squares(residual, x0, bounds=(low, high), x_scale=scale, xtol=1e-12, ftol=1e-12, gtol=1e-12,
-                        method='trf')
+    fit = least_squares(residual, x0, bounds=(low, high), x_scale=scale, xtol=1e-12, ftol=1e-12,
+                        gtol=1e-12, method='trf')
     x = fit.x.copy()
     period = 2 * math.pi / ratio
     x[1] = wrap_phase(x[1], period)  # equivalent phases: the one nearest 0
-    values = dict(zip(names, x.tolist()))
-    active = {name: 'lower' if flag < 0 else 'upper' for name, flag in zip(names, fit.active_mask) if flag}
+    values = dict(zip(names, x.tolist(), strict=True))
+    active = {name: 'lower' if flag < 0 else 'upper'
+              for name, flag in zip(names, fit.active_mask, strict=True) if flag}
     r = fit.fun
     c_demand = abs(main_order_coefficient(demand, phi, ratio))
     main = abs(main_order_coefficient(r, phi, ratio)) / c_demand if c_demand > 0 else 0.0
-    return Synthesis(values=values, residual_rms=float(np.sqrt(np.mean(r ** 2))), objective=float(np.sum(r ** 2)),
+    return Synthesis(values=values, residual_rms=float(np.sqrt(np.mean(r ** 2))),
+                     objective=float(np.sum(r ** 2)),
                      demand_rms=float(np.sqrt(np.mean(demand ** 2))), active_bounds=active,
-                     main_order_residual=float(main),
-                     success=bool(fit.success), message=str(fit.message), evaluations=int(fit.nfev))
+                     main_order_residual=float(main), success=bool(fit.success),
+                     message=str(fit.message), evaluations=int(fit.nfev))
 
 
-def design_value(design, name):
+def design_value(design: Design, name: str) -> float:
     """The design's value of a parameter named in DESIGN_PARAMETERS."""
     part = design.geometry if hasattr(design.geometry, name) else design.masses
     return getattr(part, name)
 
 
-def linear_start(design, phi, demand, speed):
+def linear_start(design: Design, phi: np.ndarray, demand: np.ndarray,
+                 speed: float) -> tuple[float, float]:
     """Eccentricity and phase that match the demand's main order, from the mechanism's
     main order at a reference eccentricity (its torque grows about in proportion to e,
     and the phase shifts it by ``beta`` in ``phi``)."""
     order = design.geometry.ratio
     reference = 0.5 * design.eccentricity_max
-    c_mech = main_order_coefficient(mechanism_torque(design, reference, 0.0, phi, speed), phi, order)
+    c_mech = main_order_coefficient(mechanism_torque(design, reference, 0.0, phi, speed), phi,
+                                    order)
     c_demand = main_order_coefficient(demand, phi, order)
     if abs(c_mech) == 0.0:
         return 0.0, 0.0
@@ -132,12 +146,13 @@ def linear_start(design, phi, demand, speed):
     return float(eccentricity), float(phase)
 
 
-def engine_demand(engine, speed, load, phi):
+def engine_demand(engine: SliderCrankEngine, speed: float, load: float,
+                  phi: np.ndarray) -> np.ndarray:
     """The compensation torque an engine asks for: its torque's fluctuating part (N m)."""
     torque = engine.torque(phi, speed, load)
     return torque - np.mean(torque)
 
 
-def period_angles(design, points=720):
+def period_angles(design: Design, points: int = 720) -> np.ndarray:
     """``points`` uniform angles over one period 2 pi / i of the mechanism, endpoint excluded."""
     return np.linspace(0.0, 2 * math.pi / design.geometry.ratio, points, endpoint=False)

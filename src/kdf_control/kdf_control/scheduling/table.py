@@ -3,17 +3,21 @@ fixed mechanism geometry: one synthesis per grid point, the eccentricity bounded
 design's travel and marked saturated where the demand needs more.
 
 File format (YAML, what the controller reads): ``speed_rpm`` and ``load`` are the axes;
-``eccentricity`` (m), ``phase`` (rad), ``saturated``, ``relative_residual`` (RMS of what is left over the RMS of the
-demand) and ``main_order_residual`` (the same for the main order alone) are grids
-with one row per speed and one column per load (``grid[i][j]`` at ``speed_rpm[i]``,
-``load[j]``). ``phase_period`` (rad, ``2 pi / i``) is the period in which phases are
-equivalent: interpolate them on that circle."""
+``eccentricity`` (m), ``phase`` (rad), ``saturated``, ``relative_residual`` (RMS of what is
+left over the RMS of the demand) and ``main_order_residual`` (the same for the main order
+alone) are grids with one row per speed and one column per load (``grid[i][j]`` at
+``speed_rpm[i]``, ``load[j]``). ``phase_period`` (rad, ``2 pi / i``) is the period in which
+phases are equivalent: interpolate them on that circle."""
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import yaml
+from numpy.typing import ArrayLike
 
+from kdf_control.scheduling.lookup import Lookup
 from kdf_control.scheduling.synthesis import engine_demand, period_angles, synthesise
 from kdf_sim.common.batch import run_jobs
 from kdf_sim.common.units import RPM
@@ -23,10 +27,18 @@ from kdf_sim.models.engines import builtin_engine
 from kdf_sim.models.mechanism import Geometry, Masses
 
 FORMAT = 'kdf lookup table 1'
+HEADER = ('# Lookup table of the kinematically driven flywheel, written by `kdf table`.\n'
+          '# Grids: one row per speed_rpm, one column per load. eccentricity in m, phase in rad\n'
+          '# (equivalent modulo phase_period), saturated: the demand needs more than '
+          'eccentricity_max.\n')
 
 
 @dataclass
 class LookupTable:
+    """A table built for ``design``: the axes ``speed_rpm`` (rpm) and ``load`` (0 .. 1), and
+    grids (one row per speed) of eccentricity (m), phase (rad), whether the demand saturates
+    the travel, and the residuals relative to the demand (all of it, its main order)."""
+
     engine: str
     design: Design
     speed_rpm: np.ndarray
@@ -38,10 +50,12 @@ class LookupTable:
     main_order_residual: np.ndarray
 
     @property
-    def phase_period(self):
+    def phase_period(self) -> float:
+        """The period (rad) in which the table's phases are equivalent: ``2 pi / i``."""
         return 2 * math.pi / self.design.geometry.ratio
 
-    def to_dict(self):
+    def to_dict(self) -> dict:
+        """The mapping of the file format."""
         g, m = self.design.geometry, self.design.masses
         return {
             'format': FORMAT,
@@ -60,12 +74,12 @@ class LookupTable:
         }
 
 
-def write_table(table, path):
+def write_table(table: LookupTable, path: str | Path) -> None:
+    """Writes ``table`` to the YAML file ``path``, with a header that says how to read it."""
     with open(path, 'w', encoding='utf-8') as stream:
-        stream.write('# Lookup table of the kinematically driven flywheel, written by `kdf table`.\n'
-                     '# Grids: one row per speed_rpm, one column per load. eccentricity in m, phase in rad\n'
-                     '# (equivalent modulo phase_period), saturated: the demand needs more than eccentricity_max.\n')
-        yaml.safe_dump(table.to_dict(), stream, sort_keys=False, default_flow_style=None, width=200)
+        stream.write(HEADER)
+        yaml.safe_dump(table.to_dict(), stream, sort_keys=False, default_flow_style=None,
+                       width=200)
 
 
 _ENGINE = {}
@@ -74,12 +88,14 @@ _ENGINE = {}
 def _worker_row(job):
     """One speed row, loads in order, each fit started from the previous one."""
     design, speed_rpm, loads, points = job
-    engine = _ENGINE.get(design.engine) or _ENGINE.setdefault(design.engine, builtin_engine(design.engine))
+    engine = _ENGINE.get(design.engine) or _ENGINE.setdefault(design.engine,
+                                                              builtin_engine(design.engine))
     phi = period_angles(design, points)
     speed = speed_rpm * RPM
     row, start = [], None
     for load in loads:
-        result = synthesise(design, phi, engine_demand(engine, speed, load, phi), speed, start=start)
+        result = synthesise(design, phi, engine_demand(engine, speed, load, phi), speed,
+                            start=start)
         e = result.values['eccentricity']
         row.append((e, result.values['phase'], result.active_bounds.get('eccentricity') == 'upper',
                     result.relative_residual, result.main_order_residual))
@@ -87,7 +103,9 @@ def _worker_row(job):
     return row
 
 
-def build_table(design, speeds_rpm, loads, points=360, workers=2, progress=None):
+def build_table(design: Design, speeds_rpm: ArrayLike, loads: ArrayLike, points: int = 360,
+                workers: int = 2,
+                progress: Callable[[int, int], None] | None = None) -> LookupTable:
     """Synthesises eccentricity and phase over the grid; ``progress(done, total)`` is
     called as speed rows complete. Rows run in ``workers`` processes."""
     speeds_rpm = _axis('speed_rpm', speeds_rpm, 1.0, 20000.0)
@@ -97,8 +115,9 @@ def build_table(design, speeds_rpm, loads, points=360, workers=2, progress=None)
     rows = run_jobs(_worker_row, jobs, workers, progress)
     grid = np.array(rows, dtype=object)
     return LookupTable(engine=design.engine, design=design, speed_rpm=speeds_rpm, load=loads,
-                       eccentricity=grid[:, :, 0].astype(float), phase=grid[:, :, 1].astype(float),
-                       saturated=grid[:, :, 2].astype(bool), relative_residual=grid[:, :, 3].astype(float),
+                       eccentricity=grid[:, :, 0].astype(float),
+                       phase=grid[:, :, 1].astype(float), saturated=grid[:, :, 2].astype(bool),
+                       relative_residual=grid[:, :, 3].astype(float),
                        main_order_residual=grid[:, :, 4].astype(float))
 
 
@@ -113,10 +132,10 @@ def _axis(field, values, low, high):
     return values
 
 
-def design_lookup(design, speed_start_rpm, speed_stop_rpm, workers=2):
-    """The lookup of a table built for ``design`` over the speed range (30 speeds) and the
-    loads 0 .. 1 (11): the schedule of a sweep that is not given a table file."""
-    from kdf_control.scheduling.lookup import Lookup
-    table = build_table(design, np.linspace(speed_start_rpm, speed_stop_rpm, 30), np.linspace(0.0, 1.0, 11),
-                        workers=workers)
+def design_lookup(design: Design, speed_start_rpm: float, speed_stop_rpm: float,
+                  workers: int = 2) -> Lookup:
+    """The lookup of a table built for ``design`` over the speed range (30 speeds, rpm) and
+    the loads 0 .. 1 (11): the schedule of a sweep that is not given a table file."""
+    table = build_table(design, np.linspace(speed_start_rpm, speed_stop_rpm, 30),
+                        np.linspace(0.0, 1.0, 11), workers=workers)
     return Lookup.from_table(table)

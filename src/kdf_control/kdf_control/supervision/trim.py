@@ -8,7 +8,7 @@ mechanism's torque phasor at eccentricity ``e`` and phase ``beta`` is about ``g 
 exp(-j k beta)`` (its torque grows about in proportion to ``e``, and ``beta`` only shifts it
 in ``phi``), with ``g`` from the mechanism model at the speed. So the control ``u = e exp(-j k
 beta)`` is corrected by ``gain * r / g`` per estimate: a Newton step on the residual, damped
-by ``gain``. The trim's authority is bounded in e and in beta, and it is reset on request."""
+by ``gain``. The trim's authority is bounded in e and in beta."""
 import math
 
 import numpy as np
@@ -20,10 +20,17 @@ from kdf_control.scheduling.synthesis import (
 )
 from kdf_sim.common.units import wrap_phase
 from kdf_sim.common.validation import in_range, positive
+from kdf_sim.models.designs import Design
 
 
 class Trim:
-    def __init__(self, design, inertia, gain=0.3, max_eccentricity=0.0005, max_phase=0.2):
+    """The trims of eccentricity (m) and phase (rad) that ``update`` adds to the table's
+    values for ``design``: ``inertia`` (kg m^2) at the crankshaft in the plant model, ``gain``
+    the fraction of the residual corrected per estimate, the authority ``max_eccentricity``
+    (m) and ``max_phase`` (rad)."""
+
+    def __init__(self, design: Design, inertia: float, gain: float = 0.3,
+                 max_eccentricity: float = 0.0005, max_phase: float = 0.2):
         self.design = design
         self.order = design.geometry.ratio
         self.inertia = positive('trim.inertia', inertia, 'kg m^2')
@@ -35,10 +42,7 @@ class Trim:
         self._phi = period_angles(design, 360)
         self._g = {}
 
-    def reset(self):
-        self.eccentricity = self.phase = 0.0
-
-    def mechanism_gain(self, speed):
+    def mechanism_gain(self, speed: float) -> complex:
         """g: the mechanism's main-order torque phasor per metre of eccentricity at beta = 0
         and ``speed`` (rad/s); its torque scales with speed squared."""
         if 'unit' not in self._g:
@@ -47,7 +51,8 @@ class Trim:
             self._g['unit'] = main_order_coefficient(torque, self._phi, self.order) / reference
         return self._g['unit'] * speed * speed
 
-    def update(self, speed, amplitude, phase, table_eccentricity, table_phase):
+    def update(self, speed: float, amplitude: float, phase: float, table_eccentricity: float,
+               table_phase: float) -> tuple[float, float]:
         """One step from an order estimate of the crankshaft speed (``amplitude`` rad/s,
         ``phase`` rad) at ``speed`` (rad/s), around the table's values; returns the trims
         (m, rad)."""
@@ -60,6 +65,7 @@ class Trim:
         beta = -np.angle(u) / k
         period = 2 * math.pi / k
         turn = wrap_phase(beta - table_phase, period)
-        self.eccentricity = min(max(e - table_eccentricity, -self.max_eccentricity), self.max_eccentricity)
+        self.eccentricity = min(max(e - table_eccentricity, -self.max_eccentricity),
+                                self.max_eccentricity)
         self.phase = min(max(turn, -self.max_phase), self.max_phase)
         return self.eccentricity, self.phase

@@ -1,10 +1,14 @@
 """YAML configuration files of the kdf commands: every key is known, every value checked."""
+import os
+from collections.abc import Collection, Iterable
+
 import yaml
 
 from kdf_sim.common.validation import InputError
 
 
-def load_config(path, field='--config', what='a mapping of sections'):
+def load_config(path: str | os.PathLike, field: str = '--config',
+                what: str = 'a mapping of sections') -> dict:
     """The mapping in the YAML file at ``path`` (empty for an empty file); InputError naming
     ``field`` if it cannot be read or is not a mapping (``what`` it must hold)."""
     try:
@@ -23,7 +27,8 @@ def load_config(path, field='--config', what='a mapping of sections'):
     return data
 
 
-def section(config, name, allowed, required=(), parent=''):
+def section(config: dict, name: str, allowed: Collection[str], required: Iterable[str] = (),
+            parent: str = '') -> dict:
     """The mapping ``config[name]`` (empty if absent), with only ``allowed`` keys and all
     ``required`` ones. ``parent`` is the dotted path of ``config`` in the file, for the
     error messages."""
@@ -33,15 +38,17 @@ def section(config, name, allowed, required=(), parent=''):
         raise InputError(path, f'must be a mapping, got {type(value).__name__}')
     for key in value:
         if key not in allowed:
-            raise InputError(f'{path}.{key}', f'unknown key (allowed: {", ".join(sorted(allowed))})')
+            raise InputError(f'{path}.{key}',
+                             f'unknown key (allowed: {", ".join(sorted(allowed))})')
     for key in required:
         if key not in value:
             raise InputError(f'{path}.{key}', 'is required')
     return value
 
 
-def check_sections(config, allowed):
+def check_sections(config: dict, allowed: Collection[str]) -> None:
     """InputError for a top-level section not in ``allowed``."""
     for key in config:
         if key not in allowed:
-            raise InputError(str(key), f'unknown section (allowed: {", ".join(sorted(allowed))})')
+            raise InputError(str(key),
+                             f'unknown section (allowed: {", ".join(sorted(allowed))})')

@@ -27,10 +27,12 @@ class ParameterSpec:
             default = [kind(x) for x in default]
         elif isinstance(self.default, str):
             default = str(default)
-        return ParameterSpec(self.name, default, self.description, self.low, self.high, self.read_only)
+        return ParameterSpec(self.name, default, self.description, self.low, self.high,
+                             self.read_only)
 
 
 def defaults_applied(specs: list[ParameterSpec], defaults: dict | None) -> list[ParameterSpec]:
     """``specs`` with the defaults of ``defaults`` (by name) in place of their own."""
     defaults = defaults or {}
-    return [spec.with_default(defaults[spec.name]) if spec.name in defaults else spec for spec in specs]
+    return [spec.with_default(defaults[spec.name]) if spec.name in defaults else spec
+            for spec in specs]

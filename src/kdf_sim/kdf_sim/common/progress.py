@@ -2,10 +2,15 @@
 tenth of the work otherwise (logs, CI)."""
 import sys
 import time
+from typing import TextIO
 
 
 class Progress:
-    def __init__(self, label, total, unit='', stream=None, enabled=True):
+    """Progress of ``total`` (in ``unit``) under ``label`` on ``stream`` (stderr by default);
+    silent unless ``enabled``."""
+
+    def __init__(self, label: str, total: float, unit: str = '', stream: TextIO | None = None,
+                 enabled: bool = True):
         self.label, self.total, self.unit = label, float(total), unit
         self.stream = stream or sys.stderr
         self.enabled = enabled
@@ -14,7 +19,7 @@ class Progress:
         self.last_draw = 0.0
         self.last_tenth = -1
 
-    def update(self, done, total=None):
+    def update(self, done: float, total: float | None = None) -> None:
         """Shows ``done`` of the total (which ``total`` replaces when given)."""
         if total is not None:
             self.total = float(total)
@@ -34,11 +39,12 @@ class Progress:
             tenth = int(10 * fraction)
             if tenth > self.last_tenth:
                 self.last_tenth = tenth
-                self.stream.write(f'{self.label}: {100 * fraction:3.0f}% ({done:g}/{self.total:g} {self.unit}, '
-                                  f'{now - self.started:.1f} s)\n')
+                self.stream.write(f'{self.label}: {100 * fraction:3.0f}% ({done:g}/{self.total:g} '
+                                  f'{self.unit}, {now - self.started:.1f} s)\n')
                 self.stream.flush()
 
-    def close(self):
+    def close(self) -> None:
+        """Ends the bar's line on a terminal."""
         if self.enabled and self.tty:
             self.stream.write('\n')
             self.stream.flush()

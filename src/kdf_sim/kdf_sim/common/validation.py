@@ -7,12 +7,12 @@ class InputError(ValueError):
 
     ``str()`` of it is the one line shown to the user; ``field`` names what was wrong."""
 
-    def __init__(self, field, message):
+    def __init__(self, field: str, message: str):
         super().__init__(f'{field}: {message}')
         self.field = field
         self.message = message
 
-    def within(self, old, new):
+    def within(self, old: str, new: str) -> 'InputError':
         """The same error with the leading part ``old`` of the field path replaced by
         ``new`` (where the checked value sits in a config file); with ``old`` empty or not
         leading, ``new`` is put in front."""
@@ -21,7 +21,7 @@ class InputError(ValueError):
         return InputError(f'{new}.{self.field}', self.message)
 
 
-def finite(field, value):
+def finite(field: str, value: object) -> float:
     """``value`` as a float; InputError unless it is a finite number."""
     if isinstance(value, bool):
         raise InputError(field, f'must be a number, got {value!r}')
@@ -34,7 +34,8 @@ def finite(field, value):
     return number
 
 
-def in_range(field, value, low=-math.inf, high=math.inf, unit='', low_open=False, high_open=False):
+def in_range(field: str, value: object, low: float = -math.inf, high: float = math.inf,
+             unit: str = '', low_open: bool = False, high_open: bool = False) -> float:
     """``value`` as a float; InputError unless it is finite and within the range.
 
     The bounds are closed unless ``low_open`` / ``high_open``."""
@@ -43,12 +44,12 @@ def in_range(field, value, low=-math.inf, high=math.inf, unit='', low_open=False
     above = number >= high if high_open else number > high
     if below or above:
         suffix = f' {unit}' if unit else ''
-        raise InputError(field, f'must be in {_interval(low, high, low_open, high_open)}{suffix}, '
-                                f'got {number:g}{suffix}')
+        interval = _interval(low, high, low_open, high_open)
+        raise InputError(field, f'must be in {interval}{suffix}, got {number:g}{suffix}')
     return number
 
 
-def positive(field, value, unit=''):
+def positive(field: str, value: object, unit: str = '') -> float:
     """``value`` as a float; InputError unless it is finite and > 0."""
     return in_range(field, value, 0.0, math.inf, unit, low_open=True)
 

@@ -1,21 +1,18 @@
 """Assembly of a torsional model from parts, integrated by the compiled core ``torsion``.
 
 ``Assembly`` collects degrees of freedom, springs, variable inertias, torque tables and a
-load; ``build()`` gives a ``Model`` that owns the state and advances it. Engines and the
-KDF mechanism are attached by ``attach_engine`` and ``attach_kdf``."""
+load; ``build()`` gives a ``Model`` that owns the state, advances it and reports the torques
+in it. Engines and the KDF mechanism are attached by ``kdf_sim.dynamics.drivetrain``."""
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from kdf_sim.common.units import CYCLE
-from kdf_sim.common.validation import InputError, in_range, positive
+from kdf_sim.common.validation import in_range, positive
 from kdf_sim.dynamics import torsion
-from kdf_sim.models.engine import HarmonicTorque, SliderCrankEngine
-from kdf_sim.models.mechanism import dynamics
 
 GRID = 1024  # points over 2 pi of the variable-inertia tables
-BLEND = 17  # eccentricities tabulated between 0 and e_max for the KDF
 
 
 @dataclass
@@ -36,15 +33,16 @@ class Spring:
     friction: float = 0.0
     slip: float = 0.05
 
-    def row(self):
+    def row(self) -> np.ndarray:
+        """The spring's parameter row of the compiled core (``torsion.K1`` ...)."""
         row = np.zeros(8)
-        row[[torsion.K1, torsion.ANGLE1, torsion.K2, torsion.STOP, torsion.K_STOP, torsion.DAMPING,
-             torsion.FRICTION, torsion.SLIP]] = [self.stiffness, min(self.angle1, 1e9), self.stiffness2,
-                                                 min(self.stop, 1e9), self.stop_stiffness, self.damping,
-                                                 self.friction, self.slip]
+        row[[torsion.K1, torsion.ANGLE1, torsion.K2, torsion.STOP, torsion.K_STOP,
+             torsion.DAMPING, torsion.FRICTION, torsion.SLIP]] = [
+            self.stiffness, min(self.angle1, 1e9), self.stiffness2, min(self.stop, 1e9),
+            self.stop_stiffness, self.damping, self.friction, self.slip]
         return row
 
-    def twist(self, torque):
+    def twist(self, torque: float) -> float:
         """Static twist (rad) that carries ``torque`` (N m), friction aside."""
         row = self.row()
         low, high = -10.0, 10.0
@@ -58,17 +56,20 @@ class Spring:
 
 
 class Assembly:
+    """The parts of a torsional model, collected one by one."""
+
     def __init__(self):
         self.names, self.inertia, self.damping = [], [], []
         self.springs = []
-        self.variable = []  # (node, ratio, offset, values (blend, GRID), slopes (blend, GRID), name)
+        # (node, ratio, offset, values (blend, GRID), slopes (blend, GRID), name)
+        self.variable = []
         self.tables = []  # (node, offset, tables (coefficients, count))
         self.pendulums = []  # (rotor node, pendulum node, [mass, pivot radius, length, damping])
         self.load = (torsion.LOAD_NONE, 0, np.zeros(4))
         self.excitation = None
         self.kdf = None
 
-    def node(self, name, inertia, damping=0.0, massless=False):
+    def node(self, name: str, inertia: float, damping: float = 0.0, massless: bool = False) -> int:
         """A degree of freedom; ``massless`` for one whose inertia comes from an element
         (a pendulum's relative angle)."""
         if not massless:
@@ -79,12 +80,17 @@ class Assembly:
         self.damping.append(float(damping))
         return len(self.names) - 1
 
-    def spring(self, name, upstream, downstream, stiffness, **options):
+    def spring(self, name: str, upstream: int, downstream: int | None, stiffness: float,
+               **options: float) -> Spring:
+        """A ``Spring`` (its ``options`` by name) from ``upstream`` to ``downstream`` (None:
+        the ground)."""
         positive(f'{name}.stiffness', stiffness, 'N m/rad')
-        self.springs.append(Spring(name, upstream, -1 if downstream is None else downstream, stiffness, **options))
+        self.springs.append(Spring(name, upstream, -1 if downstream is None else downstream,
+                                   stiffness, **options))
         return self.springs[-1]
 
-    def pendulum(self, name, rotor, mass, radius, length, damping=0.0):
+    def pendulum(self, name: str, rotor: int, mass: float, radius: float, length: float,
+                 damping: float = 0.0) -> int:
         """A centrifugal pendulum absorber on ``rotor``: point ``mass`` (kg) on a pendulum of
         ``length`` (m) pivoted at ``radius`` (m); tuned to the order sqrt(radius / length).
         Adds the pendulum's relative angle as a degree of freedom."""
@@ -93,43 +99,47 @@ class Assembly:
         positive(f'{name}.length', length, 'm')
         in_range(f'{name}.damping', damping, 0.0, 1e3)
         node = self.node(name, 0.0, massless=True)
-        self.pendulums.append((rotor, node, [float(mass), float(radius), float(length), float(damping)]))
+        self.pendulums.append((rotor, node, [float(mass), float(radius), float(length),
+                                             float(damping)]))
         return node
 
-    def variable_inertia(self, node, ratio, values, slopes, offset=0.0, name=''):
+    def variable_inertia(self, node: int, ratio: float, values: np.ndarray, slopes: np.ndarray,
+                         offset: float = 0.0, name: str = '') -> int:
         """``values`` and ``slopes`` (dJ/du) over 2 pi on GRID points; rows of a 2-d array
         are a bank to blend between (``Model.blend``)."""
         values, slopes = np.atleast_2d(values), np.atleast_2d(slopes)
         self.variable.append((node, float(ratio), float(offset), values, slopes, name))
         return len(self.variable) - 1
 
-    def torque_table(self, node, offset, tables):
+    def torque_table(self, node: int, offset: float, tables: np.ndarray | list) -> None:
         """Torque over the cycle (4 pi) on a uniform grid; rows of a 2-d array are combined
         with the excitation's coefficients at the operating point."""
         self.tables.append((node, float(offset), np.atleast_2d(tables)))
 
-    def total_inertia(self):
+    def total_inertia(self) -> float:
         """Sum of all inertias, the variable ones at their mean (kg m^2)."""
         return sum(self.inertia) + sum(float(v[3][0].mean()) for v in self.variable)
 
-    def dyno(self, node, inertia_hint, bandwidth=1.0):
+    def dyno(self, node: int, inertia_hint: float, bandwidth: float = 1.0) -> None:
         """A dynamometer on ``node`` holding the reference speed: PI with feed-forward of the
         mean torque, crossover at ``bandwidth`` (Hz) for the inertia it moves."""
         gain = inertia_hint * 2 * math.pi * bandwidth
-        self.load = (torsion.LOAD_DYNO, node, np.array([0.0, 0.0, gain, gain * 2 * math.pi * bandwidth / 4]))
+        self.load = (torsion.LOAD_DYNO, node,
+                     np.array([0.0, 0.0, gain, gain * 2 * math.pi * bandwidth / 4]))
 
-    def road(self, node, rolling, aero):
+    def road(self, node: int, rolling: float, aero: float) -> None:
         """Road load ``rolling + aero qdot^2`` (N m, N m s^2/rad^2) on ``node``."""
         self.load = (torsion.LOAD_ROAD, node, np.array([float(rolling), float(aero), 0.0, 0.0]))
 
-    def build(self):
+    def build(self) -> 'Model':
+        """The model of the parts collected."""
         return Model(self)
 
 
 class Model:
-    """A built torsional model: its state, inputs and integration."""
+    """A built torsional model: its state, inputs and integration, and the torques in it."""
 
-    def __init__(self, a):
+    def __init__(self, a: Assembly):
         self.names = tuple(a.names)
         self.n = len(self.names)
         self.inertia = np.array(a.inertia)
@@ -142,8 +152,9 @@ class Model:
         self.vi_ratio = np.array([v[1] for v in a.variable])
         self.vi_offset = np.array([v[2] for v in a.variable])
         self.vi_banks = [(v[3], v[4]) for v in a.variable]
-        self.vi_values = np.array([v[3][0] for v in a.variable]).reshape(len(a.variable), GRID)
-        self.vi_slopes = np.array([v[4][0] for v in a.variable]).reshape(len(a.variable), GRID)
+        count = len(a.variable)
+        self.vi_values = np.array([v[3][0] for v in a.variable]).reshape(count, GRID)
+        self.vi_slopes = np.array([v[4][0] for v in a.variable]).reshape(count, GRID)
         size = max([t[2].shape[1] for t in a.tables], default=2)
         self.tt_node = np.array([t[0] for t in a.tables], dtype=np.int64)
         self.tt_offset = np.array([t[1] for t in a.tables])
@@ -168,7 +179,7 @@ class Model:
                 self.sp_i, self.sp_j, self.sp_par, self.pd_rotor, self.pd_dof, self.pd_par,
                 self.load_mode, self.load_node, self.load_par)
 
-    def blend(self, k, position):
+    def blend(self, k: int, position: float) -> None:
         """Variable inertia ``k`` interpolated linearly in its bank at ``position`` (0 ..
         bank size - 1)."""
         values, slopes = self.vi_banks[k]
@@ -179,11 +190,12 @@ class Model:
         self.vi_slopes[k] = slopes[lower] + frac * (slopes[upper] - slopes[lower])
 
     # Inputs.
-    def set_operating_point(self, speed, load):
+    def set_operating_point(self, speed: float, load: float) -> None:
         """Engine speed (rad/s) for the excitation and the dyno's reference, and load (0..1)."""
         self.operating_speed, self.operating_load = speed, load
         if self.excitation is not None:
-            coefficients = self.excitation_gain * np.asarray(self.excitation.coefficients(speed, load), dtype=float)
+            coefficients = self.excitation_gain * np.asarray(
+                self.excitation.coefficients(speed, load), dtype=float)
             if self._coefficients is None or not np.array_equal(coefficients, self._coefficients):
                 self._coefficients = coefficients
                 for k, parts in enumerate(self.tt_parts):
@@ -192,13 +204,13 @@ class Model:
                 self.load_par[0] = speed
                 self.load_par[1] = self.excitation.mean_torque(speed, load)
 
-    def set_actuators(self, eccentricity, phase):
+    def set_actuators(self, eccentricity: float, phase: float) -> None:
         """KDF eccentricity (m) and phase (rad); held by a model without a KDF."""
         if self.kdf is not None:
             self.kdf.set(self, eccentricity, phase)
 
     # Integration.
-    def start(self, speed):
+    def start(self, speed: float) -> None:
         """All bodies at ``speed``, each spring twisted to carry the mean torque that flows
         through it: the mean of the torque tables on the nodes upstream of it (a chain or a
         tree fed from its upstream end; springs listed from upstream to downstream)."""
@@ -212,38 +224,44 @@ class Model:
                 self.y[s.downstream] = self.y[s.upstream] - s.twist(flowing[s.upstream])
                 flowing[s.downstream] += flowing[s.upstream]
 
-    def advance(self, h, steps):
+    def advance(self, h: float, steps: int) -> None:
+        """``steps`` RK4 steps of ``h`` (s)."""
         torsion.integrate(self.y, h, steps, *self._args())
         self.time += h * steps
 
-    def record(self, h, every, rows):
+    def record(self, h: float, every: int, rows: int) -> np.ndarray:
+        """``rows`` states (rows of ``y``), one every ``every`` RK4 steps of ``h`` (s)."""
         samples = np.empty((rows, self.y.size))
         torsion.record(self.y, h, every, samples, *self._args())
         self.time += h * every * rows
         return samples
 
-    def derivatives(self, y=None):
+    def derivatives(self, y: np.ndarray | None = None) -> np.ndarray:
+        """The time derivative of the state ``y`` (default: the model's own)."""
         out = np.empty(self.y.size)
         count = self.pd_rotor.size
-        torsion.derivatives(self.y if y is None else y, out, *self._args(), np.empty(self.n), np.empty(self.n),
-                            np.empty(count), np.empty(count), np.empty(count))
+        torsion.derivatives(self.y if y is None else y, out, *self._args(), np.empty(self.n),
+                            np.empty(self.n), np.empty(count), np.empty(count), np.empty(count))
         return out
 
     # Energy.
-    def kinetic_energy(self, y=None):
+    def kinetic_energy(self, y: np.ndarray | None = None) -> float:
+        """Kinetic energy in the state ``y`` (J)."""
         y = self.y if y is None else y
         w = y[self.n:2 * self.n]
         mass = self.inertia.copy()
         for k in range(self.vi_node.size):
             mass[self.vi_node[k]] += self.variable_inertia(k, y)[0]
         energy = 0.5 * float(np.sum(mass * w * w))
-        for rotor, v, (m, big, small, _) in zip(self.pd_rotor, self.pd_dof, self.pd_par):
+        for rotor, v, (m, big, small, _) in zip(self.pd_rotor, self.pd_dof, self.pd_par,
+                                                 strict=True):
             wt, wp = w[rotor], w[rotor] + w[v]
             energy += 0.5 * m * (big * big * wt * wt + small * small * wp * wp
                                  + 2 * big * small * wt * wp * math.cos(y[v]))
         return energy
 
-    def potential_energy(self, y=None):
+    def potential_energy(self, y: np.ndarray | None = None) -> float:
+        """Energy stored in the springs in the state ``y`` (J)."""
         y = self.y if y is None else y
         total = 0.0
         for k, s in enumerate(self.springs):
@@ -251,131 +269,85 @@ class Model:
             total += torsion.spring_energy(self.sp_par[k], delta)
         return total
 
-    def energy_accounts(self, y=None):
+    def energy_accounts(self, y: np.ndarray | None = None) -> tuple[float, float, float]:
         """(work of the excitation, work of the load, energy dissipated) since the start (J)."""
         y = self.y if y is None else y
         e = 2 * self.n
         return y[e + torsion.WORK_TABLES], y[e + torsion.WORK_LOAD], y[e + torsion.DISSIPATED]
 
-    def variable_inertia(self, k, y=None):
+    def variable_inertia(self, k: int, y: np.ndarray | None = None) -> tuple[float, float]:
         """(J, dJ/dq) of variable inertia ``k`` in the state ``y``."""
         y = self.y if y is None else y
         u = self.vi_ratio[k] * y[self.vi_node[k]] - self.vi_offset[k]
         j, dj = torsion.hermite(self.vi_values[k], self.vi_slopes[k], u, 2 * math.pi)
         return j, dj * self.vi_ratio[k]
 
-    def index(self, name):
+    def index(self, name: str) -> int:
+        """The degree of freedom named ``name``."""
         return self.names.index(name)
 
+    # What the model reports, in its current state.
+    def angle(self, node: int) -> float:
+        """Angle of degree of freedom ``node`` (rad)."""
+        return self.y[node]
 
-class Excitation:
-    """The engine's torque tables and their coefficients at an operating point."""
+    def speed(self, node: int) -> float:
+        """Speed of degree of freedom ``node`` (rad/s)."""
+        return self.y[self.n + node]
 
-    def __init__(self, engine, coefficients, mean_torque):
-        self.engine = engine
-        self.coefficients = coefficients
-        self.mean_torque = mean_torque
+    def accelerations(self) -> np.ndarray:
+        """Accelerations of all degrees of freedom (rad/s^2)."""
+        return self.derivatives()[self.n:2 * self.n]
 
+    def gas_torque(self, node: int) -> float:
+        """The excitation's torque on ``node`` (N m): its torque tables there, at the node's
+        angle."""
+        y = self.y
+        return sum((torsion.linear(self.tt_tables[k], y[node] - self.tt_offset[k], CYCLE)
+                    for k in range(self.tt_node.size) if self.tt_node[k] == node), 0.0)
 
-def attach_engine(assembly, engine, nodes):
-    """Adds the engine's torques: per cylinder its gas torque (a table over the cycle,
-    linear in the pressure model's two coefficients) and its oscillating masses (a variable
-    inertia ``m x'^2`` over the cylinder's angle) on ``nodes[cylinder - 1]``, one node per
-    cylinder for a crankshaft chain. On a single node (a rigid crankshaft) the cylinders'
-    tables are summed into one. A HarmonicTorque is one table on nodes[0], scaled by load."""
-    if isinstance(engine, HarmonicTorque):
-        alpha = np.linspace(0.0, CYCLE, 2880, endpoint=False)
-        assembly.torque_table(nodes[0], 0.0, [engine.torque(alpha)])
-        assembly.excitation = Excitation(engine, lambda speed, load: [load], engine.mean_torque)
-        return
-    if not isinstance(engine, SliderCrankEngine):
-        raise InputError('engine', f'cannot attach a {type(engine).__name__}')
-    if len(nodes) not in (1, engine.cylinders):
-        raise InputError('engine', f'{engine.cylinders} cylinders on {len(nodes)} nodes: give 1 or one per cylinder')
-    c = engine.cylinder
-    model = engine.pressure_model
-    alpha = model.alpha
-    lever = c.area * c.stroke(alpha)[1]
-    shape1, shape2 = model.shapes
-    u = np.linspace(0.0, 2 * math.pi, GRID, endpoint=False)
-    if len(nodes) == 1:
-        # Sum over cylinders, each shifted by its firing angle (exact: evaluated, not shifted tables).
-        angles = engine.cylinder_angles(alpha)
-        parts = []
-        for shape in (shape1, shape2, np.full_like(alpha, -engine.crankcase)):
-            values = np.interp(angles, alpha, shape, period=CYCLE) if shape is not None else None
-            parts.append(np.sum(values * c.area * c.stroke(angles)[1], axis=0))
-        assembly.torque_table(nodes[0], 0.0, parts)
-        _, du, ddu = c.stroke(np.mod(u[None, :] - engine.offsets[:, None], 2 * math.pi))
-        assembly.variable_inertia(nodes[0], 1.0, np.sum(c.oscillating_mass * du * du, axis=0),
-                                  np.sum(2 * c.oscillating_mass * du * ddu, axis=0), name='cylinders')
-    else:
-        _, du, ddu = c.stroke(u)
-        for cylinder in range(engine.cylinders):
-            offset = engine.offsets[cylinder]
-            assembly.torque_table(nodes[cylinder], offset, [shape1 * lever, shape2 * lever, -engine.crankcase * lever])
-            assembly.variable_inertia(nodes[cylinder], 1.0, c.oscillating_mass * du * du,
-                                      2 * c.oscillating_mass * du * ddu, offset=offset, name=f'cylinder{cylinder + 1}')
-    assembly.excitation = Excitation(engine, lambda speed, load: [*model.coefficients(speed, load), 1.0],
-                                     engine.mean_torque)
+    def inertia_torque(self, k: int, acceleration: float) -> float:
+        """Inertia torque of variable inertia ``k`` on its node (N m), ``-(J q'' + J' q'^2 / 2)``
+        at the node's speed q' and ``acceleration`` q'' (rad/s^2)."""
+        j, dj = self.variable_inertia(k)
+        w = self.y[self.n + self.vi_node[k]]
+        return -(j * acceleration + 0.5 * dj * w * w)
 
+    def mass_torque(self, node: int, acceleration: float) -> float:
+        """Inertia torque of the engine's oscillating masses on ``node`` (N m): of the variable
+        inertias there but the KDF's, at the node's ``acceleration`` (rad/s^2)."""
+        kdf = self.kdf.index if self.kdf is not None else -1
+        return sum((self.inertia_torque(k, acceleration) for k in range(self.vi_node.size)
+                    if self.vi_node[k] == node and k != kdf), 0.0)
 
-class KdfAttachment:
-    """The KDF mechanism as a variable inertia on the crankshaft: ``J(chi; e)`` tabulated
-    over ``chi = i (phi - beta)`` for eccentricities 0 .. e_max and blended linearly in e.
-    Kept beside it, for the outputs: ``psi - phi``, ``psi'``, ``psi''`` and the rod's lever
-    ``u . D'`` over the same grid."""
+    def compensation_torque(self, acceleration: float) -> float:
+        """The KDF's inertia torque on its node (N m) at the node's ``acceleration``
+        (rad/s^2); NaN without a KDF."""
+        if self.kdf is None:
+            return math.nan
+        return self.inertia_torque(self.kdf.index, acceleration)
 
-    OUTPUTS = ('psi_minus_phi', 'dpsi', 'ddpsi', 'lever')
+    def spring_into(self, node: int) -> int:
+        """The first spring whose downstream end is ``node``."""
+        return next(k for k, s in enumerate(self.springs) if s.downstream == node)
 
-    def __init__(self, design, index, outputs):
-        self.design = design
-        self.index = index
-        self.bank = outputs  # name -> (BLEND, GRID)
-        self.current = {name: table[0].copy() for name, table in outputs.items()}
-        self.eccentricity = 0.0
-        self.phase = 0.0
+    def spring_torque(self, k: int) -> float:
+        """Torque that spring ``k`` carries (N m): elastic at its twist, dissipative at its
+        rate of twist."""
+        s, y, n = self.springs[k], self.y, self.n
+        grounded = s.downstream < 0
+        delta = y[s.upstream] - (0.0 if grounded else y[s.downstream])
+        rate = y[n + s.upstream] - (0.0 if grounded else y[n + s.downstream])
+        return float(sum(torsion.spring_torque(self.sp_par[k], delta, rate)))
 
-    def set(self, model, eccentricity, phase):
-        e_max = self.design.eccentricity_max
-        eccentricity = min(max(eccentricity, 0.0), e_max)
-        if eccentricity != self.eccentricity:
-            position = eccentricity / e_max * (BLEND - 1)
-            model.blend(self.index, position)
-            lower = min(int(position), BLEND - 2)
-            frac = position - lower
-            for name, table in self.bank.items():
-                self.current[name] = table[lower] + frac * (table[lower + 1] - table[lower])
-        self.eccentricity = eccentricity
-        self.phase = phase
-        model.vi_offset[self.index] = self.design.geometry.ratio * phase
+    def dyno_torque(self) -> float:
+        """Torque the dynamometer takes from its node (N m): feed-forward of the mean torque
+        and PI on the speed error; NaN for another load."""
+        if self.load_mode != torsion.LOAD_DYNO:
+            return math.nan
+        p, y, n = self.load_par, self.y, self.n
+        return p[1] + p[2] * (y[n + self.load_node] - p[0]) + y[2 * n + torsion.DYNO]
 
-    def outputs(self, phi, speed, acceleration):
-        """Flywheel angle and speed, and rod force (tension positive, N) at the crank angle
-        ``phi`` (rad), speed and acceleration."""
-        chi = self.design.geometry.ratio * (phi - self.phase)
-        value = {name: torsion.linear(table, chi, 2 * math.pi) for name, table in self.current.items()}
-        psi = phi + value['psi_minus_phi']
-        psi_ddot = value['ddpsi'] * speed ** 2 + value['dpsi'] * acceleration
-        force = -self.design.masses.flywheel * psi_ddot * value['dpsi'] / value['lever']
-        return psi, value['dpsi'] * speed, force
-
-
-def attach_kdf(assembly, design, node):
-    ratio = design.geometry.ratio
-    chi = np.linspace(0.0, 2 * math.pi, GRID, endpoint=False)
-    values, slopes = [], []
-    outputs = {name: [] for name in KdfAttachment.OUTPUTS}
-    for e in np.linspace(0.0, design.eccentricity_max, BLEND):
-        d = dynamics(design.geometry, design.masses, e, 0.0, chi / ratio)
-        values.append(d.inertia)
-        slopes.append(d.dinertia / ratio)  # dJ/dchi
-        k = d.kinematics
-        u = (k.d - k.c) / np.abs(k.d - k.c)
-        outputs['psi_minus_phi'].append(k.psi - k.phi)
-        outputs['dpsi'].append(k.dpsi)
-        outputs['ddpsi'].append(k.ddpsi)
-        outputs['lever'].append(np.real(np.conj(u) * k.dd))
-    index = assembly.variable_inertia(node, ratio, np.array(values), np.array(slopes), name='kdf')
-    assembly.kdf = KdfAttachment(design, index, {name: np.array(v) for name, v in outputs.items()})
-    return assembly.kdf
+    def mean_torque(self, load: float) -> float:
+        """The excitation's mean torque at the operating speed and ``load`` (0..1, N m)."""
+        return self.excitation.mean_torque(self.operating_speed, load)

@@ -1,10 +1,23 @@
 """Drivetrain models: the engine with its flywheel device (single mass flywheel, dual mass
 flywheel, KDF) and the driveline behind it on a dynamometer, as torsional models assembled
-by ``kdf_sim.assembly``; and the 9-inertia crankshaft of the built-in 6-cylinder. SI units."""
+by ``kdf_sim.dynamics.assembly``, with the parts that attach the engine and the KDF
+mechanism to an assembly; and the 9-inertia crankshaft of the built-in 6-cylinder. SI
+units."""
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+
+from kdf_sim.common.units import CYCLE
 from kdf_sim.common.validation import InputError
+from kdf_sim.dynamics import torsion
+from kdf_sim.dynamics.assembly import GRID, Assembly, Model
+from kdf_sim.models.designs import Design
+from kdf_sim.models.engine import HarmonicTorque, SliderCrankEngine
+from kdf_sim.models.mechanism import dynamics
+
+BLEND = 17  # eccentricities tabulated between 0 and e_max for the KDF
 
 
 @dataclass
@@ -76,19 +89,21 @@ DEVICES = ('smf', 'dmf', 'kdf', 'dmf_cpva')
 
 
 LOADS = ('dyno', 'vehicle')
+EngineModel = HarmonicTorque | SliderCrankEngine
 
 
-def build_drivetrain(engine, device, design=None, driveline=Driveline(), load_side='dyno'):
+def build_drivetrain(engine: EngineModel, device: str, design: Design | None = None,
+                     driveline: Driveline | None = None, load_side: str = 'dyno') -> Model:
     """The drivetrain of ``engine`` with the flywheel ``device`` (smf, dmf or kdf with the
     ``design``): crankshaft -> [flywheel device] -> gearbox input -> driveline -> load, the
     load a dynamometer that holds the operating speed (``dyno``) or the vehicle with its
-    road load (``vehicle``)."""
-    from kdf_sim.dynamics.assembly import Assembly, attach_engine, attach_kdf
+    road load (``vehicle``). ``driveline``: the parts around the engine (default
+    ``Driveline()``)."""
     if device not in DEVICES:
         raise InputError('device', f'{device!r} is not one of {", ".join(DEVICES)}')
     if load_side not in LOADS:
         raise InputError('load_side', f'{load_side!r} is not one of {", ".join(LOADS)}')
-    d = driveline
+    d = driveline or Driveline()
     a = Assembly()
     if device == 'smf':
         crank = a.node('crankshaft', d.crankshaft + d.smf_flywheel)
@@ -102,15 +117,16 @@ def build_drivetrain(engine, device, design=None, driveline=Driveline(), load_si
     else:
         crank = a.node('crankshaft', d.crankshaft + d.dmf_primary)
         secondary = a.node('dmf_secondary', d.dmf_secondary)
-        a.spring('arc_spring', crank, secondary, d.arc_stiffness, damping=d.arc_damping, angle1=d.arc_angle1,
-                 stiffness2=d.arc_stiffness2, stop=d.arc_stop, stop_stiffness=d.arc_stop_stiffness,
-                 friction=d.arc_friction, slip=d.arc_slip)
+        a.spring('arc_spring', crank, secondary, d.arc_stiffness, damping=d.arc_damping,
+                 angle1=d.arc_angle1, stiffness2=d.arc_stiffness2, stop=d.arc_stop,
+                 stop_stiffness=d.arc_stop_stiffness, friction=d.arc_friction, slip=d.arc_slip)
         upstream = secondary
     gearbox = a.node('gearbox_input', d.gearbox_input)
     if device == 'dmf_cpva':
         a.pendulum('cpva', secondary, d.cpva_mass, d.cpva_radius, d.cpva_length, d.cpva_damping)
     if device in ('dmf', 'dmf_cpva'):
-        a.spring('input_shaft', upstream, gearbox, d.input_shaft_stiffness, damping=d.input_shaft_damping)
+        a.spring('input_shaft', upstream, gearbox, d.input_shaft_stiffness,
+                 damping=d.input_shaft_damping)
     else:
         a.spring('clutch_damper', upstream, gearbox, d.clutch_stiffness, damping=d.clutch_damping)
     load = a.node('load', d.load_inertia if load_side == 'dyno' else d.vehicle_inertia)
@@ -126,29 +142,156 @@ def build_drivetrain(engine, device, design=None, driveline=Driveline(), load_si
 
 
 # The 6-cylinder diesel of Mendes et al. (2008): crankshaft as 9 inertias from the pulley to
-# the flywheel and the stiffness between them (shared/data/external/opentorsion-ice/README.md).
-MENDES_INERTIAS = (('pulley', 0.0170), ('gear', 0.0090), ('cyl1', 0.0467), ('cyl2', 0.0327), ('cyl3', 0.0467),
-                   ('cyl4', 0.0467), ('cyl5', 0.0327), ('cyl6', 0.0487), ('flywheel', 2.0750))
+# the flywheel and the stiffness between them (kdf_sim/data/opentorsion_ice/README.md).
+MENDES_INERTIAS = (('pulley', 0.0170), ('gear', 0.0090), ('cyl1', 0.0467), ('cyl2', 0.0327),
+                   ('cyl3', 0.0467), ('cyl4', 0.0467), ('cyl5', 0.0327), ('cyl6', 0.0487),
+                   ('flywheel', 2.0750))
 MENDES_STIFFNESS = (1.106e6, 1.631e6, 1.253e6, 1.253e6, 1.678e6, 1.253e6, 1.253e6, 1.976e6)
 MENDES_CYLINDER_DAMPING = 2.0  # N m s/rad, absolute, at each cylinder inertia
-MENDES_LOSS_FACTOR = 0.035  # relative damping: coefficient = loss factor * stiffness / excitation frequency
+# Relative damping: coefficient = loss factor * stiffness / excitation frequency.
+MENDES_LOSS_FACTOR = 0.035
 
 
-def build_crankshaft_chain(engine, speed, order=None, dyno_bandwidth=1.0):
+def build_crankshaft_chain(engine: SliderCrankEngine, speed: float, order: float | None = None,
+                           dyno_bandwidth: float = 1.0) -> Model:
     """The 9-inertia crankshaft of ``mendes2008_6cyl`` with a rigid flywheel on a
     dynamometer. The shafts' damping is the loss factor's at the excitation frequency of
     ``order`` (default: the main order) at ``speed`` (rad/s)."""
-    from kdf_sim.dynamics.assembly import Assembly, attach_engine
     order = engine.main_order if order is None else order
     frequency = order * speed
     a = Assembly()
     nodes = [a.node(name, inertia, MENDES_CYLINDER_DAMPING if name.startswith('cyl') else 0.0)
              for name, inertia in MENDES_INERTIAS]
     for k, stiffness in enumerate(MENDES_STIFFNESS):
-        a.spring(f'{MENDES_INERTIAS[k][0]}-{MENDES_INERTIAS[k + 1][0]}', nodes[k], nodes[k + 1], stiffness,
-                 damping=MENDES_LOSS_FACTOR * stiffness / frequency)
+        a.spring(f'{MENDES_INERTIAS[k][0]}-{MENDES_INERTIAS[k + 1][0]}', nodes[k], nodes[k + 1],
+                 stiffness, damping=MENDES_LOSS_FACTOR * stiffness / frequency)
     attach_engine(a, engine, nodes[2:8])
     a.dyno(nodes[-1], a.total_inertia(), dyno_bandwidth)
     model = a.build()
     model.device = 'none'
     return model
+
+
+class Excitation:
+    """The engine's torque tables' coefficients at an operating point,
+    ``coefficients(speed rad/s, load 0..1)``, and its mean torque there,
+    ``mean_torque(speed, load)`` (N m)."""
+
+    def __init__(self, engine: EngineModel, coefficients: Callable[[float, float], list],
+                 mean_torque: Callable[[float, float], float]):
+        self.engine = engine
+        self.coefficients = coefficients
+        self.mean_torque = mean_torque
+
+
+def attach_engine(assembly: Assembly, engine: EngineModel, nodes: list[int]) -> None:
+    """Adds the engine's torques: per cylinder its gas torque (a table over the cycle,
+    linear in the pressure model's two coefficients) and its oscillating masses (a variable
+    inertia ``m x'^2`` over the cylinder's angle) on ``nodes[cylinder - 1]``, one node per
+    cylinder for a crankshaft chain. On a single node (a rigid crankshaft) the cylinders'
+    tables are summed into one. A HarmonicTorque is one table on nodes[0], scaled by load."""
+    if isinstance(engine, HarmonicTorque):
+        alpha = np.linspace(0.0, CYCLE, 2880, endpoint=False)
+        assembly.torque_table(nodes[0], 0.0, [engine.torque(alpha)])
+        assembly.excitation = Excitation(engine, lambda speed, load: [load], engine.mean_torque)
+        return
+    if not isinstance(engine, SliderCrankEngine):
+        raise InputError('engine', f'cannot attach a {type(engine).__name__}')
+    if len(nodes) not in (1, engine.cylinders):
+        raise InputError('engine', f'{engine.cylinders} cylinders on {len(nodes)} nodes: '
+                                   'give 1 or one per cylinder')
+    c = engine.cylinder
+    model = engine.pressure_model
+    alpha = model.alpha
+    lever = c.area * c.stroke(alpha)[1]
+    shape1, shape2 = model.shapes
+    u = np.linspace(0.0, 2 * math.pi, GRID, endpoint=False)
+    mass = c.oscillating_mass
+    if len(nodes) == 1:
+        # Sum over cylinders, each shifted by its firing angle (exact: evaluated, not shifted
+        # tables).
+        angles = engine.cylinder_angles(alpha)
+        parts = []
+        for shape in (shape1, shape2, np.full_like(alpha, -engine.crankcase)):
+            values = np.interp(angles, alpha, shape, period=CYCLE) if shape is not None else None
+            parts.append(np.sum(values * c.area * c.stroke(angles)[1], axis=0))
+        assembly.torque_table(nodes[0], 0.0, parts)
+        _, du, ddu = c.stroke(np.mod(u[None, :] - engine.offsets[:, None], 2 * math.pi))
+        assembly.variable_inertia(nodes[0], 1.0, np.sum(mass * du * du, axis=0),
+                                  np.sum(2 * mass * du * ddu, axis=0), name='cylinders')
+    else:
+        _, du, ddu = c.stroke(u)
+        for cylinder in range(engine.cylinders):
+            offset = engine.offsets[cylinder]
+            assembly.torque_table(nodes[cylinder], offset,
+                                  [shape1 * lever, shape2 * lever, -engine.crankcase * lever])
+            assembly.variable_inertia(nodes[cylinder], 1.0, mass * du * du, 2 * mass * du * ddu,
+                                      offset=offset, name=f'cylinder{cylinder + 1}')
+    assembly.excitation = Excitation(
+        engine, lambda speed, load: [*model.coefficients(speed, load), 1.0], engine.mean_torque)
+
+
+class KdfAttachment:
+    """The KDF mechanism as a variable inertia on the crankshaft: ``J(chi; e)`` tabulated
+    over ``chi = i (phi - beta)`` for eccentricities 0 .. e_max and blended linearly in e.
+    Kept beside it, for the outputs: ``psi - phi``, ``psi'``, ``psi''`` and the rod's lever
+    ``u . D'`` over the same grid."""
+
+    OUTPUTS = ('psi_minus_phi', 'dpsi', 'ddpsi', 'lever')
+
+    def __init__(self, design: Design, index: int, outputs: dict[str, np.ndarray]):
+        self.design = design
+        self.index = index
+        self.bank = outputs  # name -> (BLEND, GRID)
+        self.current = {name: table[0].copy() for name, table in outputs.items()}
+        self.eccentricity = 0.0
+        self.phase = 0.0
+
+    def set(self, model: Model, eccentricity: float, phase: float) -> None:
+        """Sets the mechanism of ``model`` to ``eccentricity`` (m, held within the travel)
+        and ``phase`` (rad)."""
+        e_max = self.design.eccentricity_max
+        eccentricity = min(max(eccentricity, 0.0), e_max)
+        if eccentricity != self.eccentricity:
+            position = eccentricity / e_max * (BLEND - 1)
+            model.blend(self.index, position)
+            lower = min(int(position), BLEND - 2)
+            frac = position - lower
+            for name, table in self.bank.items():
+                self.current[name] = table[lower] + frac * (table[lower + 1] - table[lower])
+        self.eccentricity = eccentricity
+        self.phase = phase
+        model.vi_offset[self.index] = self.design.geometry.ratio * phase
+
+    def outputs(self, phi: float, speed: float,
+                acceleration: float) -> tuple[float, float, float]:
+        """Flywheel angle (rad) and speed (rad/s), and rod force (tension positive, N) at the
+        crank angle ``phi`` (rad), speed (rad/s) and acceleration (rad/s^2)."""
+        chi = self.design.geometry.ratio * (phi - self.phase)
+        value = {name: torsion.linear(table, chi, 2 * math.pi)
+                 for name, table in self.current.items()}
+        psi = phi + value['psi_minus_phi']
+        psi_ddot = value['ddpsi'] * speed ** 2 + value['dpsi'] * acceleration
+        force = -self.design.masses.flywheel * psi_ddot * value['dpsi'] / value['lever']
+        return psi, value['dpsi'] * speed, force
+
+
+def attach_kdf(assembly: Assembly, design: Design, node: int) -> KdfAttachment:
+    """Adds the KDF mechanism of ``design`` on ``node`` (the crankshaft)."""
+    ratio = design.geometry.ratio
+    chi = np.linspace(0.0, 2 * math.pi, GRID, endpoint=False)
+    values, slopes = [], []
+    outputs = {name: [] for name in KdfAttachment.OUTPUTS}
+    for e in np.linspace(0.0, design.eccentricity_max, BLEND):
+        d = dynamics(design.geometry, design.masses, e, 0.0, chi / ratio)
+        values.append(d.inertia)
+        slopes.append(d.dinertia / ratio)  # dJ/dchi
+        k = d.kinematics
+        u = (k.d - k.c) / np.abs(k.d - k.c)
+        outputs['psi_minus_phi'].append(k.psi - k.phi)
+        outputs['dpsi'].append(k.dpsi)
+        outputs['ddpsi'].append(k.ddpsi)
+        outputs['lever'].append(np.real(np.conj(u) * k.dd))
+    index = assembly.variable_inertia(node, ratio, np.array(values), np.array(slopes), name='kdf')
+    assembly.kdf = KdfAttachment(design, index, {name: np.array(v) for name, v in outputs.items()})
+    return assembly.kdf

@@ -5,18 +5,21 @@ import math
 import numpy as np
 
 from kdf_sim.common.units import CYCLE
-from kdf_sim.dynamics import torsion
-from kdf_sim.dynamics.drivetrain import Driveline, Sample, build_drivetrain
+from kdf_sim.dynamics.drivetrain import Driveline, EngineModel, Sample, build_drivetrain
 from kdf_sim.dynamics.steady import MAX_STEP
 from kdf_sim.models.actuator import Actuator
+from kdf_sim.models.designs import Design
+from kdf_sim.models.profile import Profile
 
 
 class Simulation:
     """``engine`` (an engine model) with the flywheel ``device`` (smf, dmf or kdf with the
-    ``design``) on a dynamometer that follows ``profile``; actuators move e and beta."""
+    ``design``) on a dynamometer that follows ``profile`` (or in a vehicle: ``load_side``);
+    actuators move e and beta. The model takes RK4 steps of at most ``step_size`` (s)."""
 
-    def __init__(self, engine, device, design, profile, eccentricity, phase, step_size=MAX_STEP,
-                 driveline=Driveline(), load_side='dyno'):
+    def __init__(self, engine: EngineModel, device: str, design: Design, profile: Profile,
+                 eccentricity: Actuator, phase: Actuator, step_size: float = MAX_STEP,
+                 driveline: Driveline | None = None, load_side: str = 'dyno'):
         self.engine = engine
         self.profile = profile
         self.model = build_drivetrain(engine, device, design, driveline, load_side)
@@ -25,34 +28,34 @@ class Simulation:
         self.follow_crankshaft = load_side == 'vehicle'
         self.smoothed_speed = None
         self.device = device
-        self.eccentricity = eccentricity  # Actuator
-        self.phase = phase  # Actuator
+        self.eccentricity = eccentricity
+        self.phase = phase
         self.step_size = step_size
         self.time = 0.0
         m = self.model
         self.crank = m.index('crankshaft')
         self.gearbox = m.index('gearbox_input')
         self.secondary = m.index('dmf_secondary') if 'dmf_secondary' in m.names else None
-        self.clutch = next(k for k, s in enumerate(m.springs) if s.downstream == self.gearbox)
-        self.cylinders = [k for k in range(m.vi_node.size) if m.vi_node[k] == self.crank and
-                          (m.kdf is None or k != m.kdf.index)]
-        self.joint_names = ('crankshaft', 'flywheel', 'gearbox_input') + (('dmf_secondary',) if self.secondary
-                                                                            is not None else ())
+        self.clutch = m.spring_into(self.gearbox)
+        self.arc = m.spring_into(self.secondary) if self.secondary is not None else None
+        self.joint_names = ('crankshaft', 'flywheel', 'gearbox_input') + (
+            ('dmf_secondary',) if self.secondary is not None else ())
         speed, load = profile.at(0.0)
         m.set_operating_point(speed, load)
         m.set_actuators(eccentricity.position, phase.position)
         m.start(speed)
 
-    def advance(self, duration):
+    def advance(self, duration: float) -> None:
         """Advances by ``duration`` seconds: operating point and actuators held over it,
         the model in equal RK4 steps of at most ``step_size``."""
         steps = max(1, math.ceil(duration / self.step_size - 1e-9))
         speed, load = self.profile.at(self.time)
         if self.follow_crankshaft:
-            crank = self.model.y[self.model.n + self.crank]
+            crank = self.model.speed(self.crank)
             if self.smoothed_speed is None:
                 self.smoothed_speed = crank
-            self.smoothed_speed += (crank - self.smoothed_speed) * min(1.0, duration * crank / CYCLE)
+            self.smoothed_speed += ((crank - self.smoothed_speed)
+                                    * min(1.0, duration * crank / CYCLE))
             speed = max(self.smoothed_speed, 1.0)
         self.model.set_operating_point(speed, load)
         self.eccentricity.step(duration)
@@ -61,51 +64,38 @@ class Simulation:
         self.model.advance(duration / steps, steps)
         self.time += duration
 
-    def sample(self):
+    def sample(self) -> Sample:
+        """What the drivetrain reports now: the joints crankshaft, flywheel (the KDF's, else
+        the crankshaft), gearbox input and the DMF secondary if there is one, with the
+        engine's torque (gas and oscillating masses), the KDF's, the clutch's and the
+        dynamometer's."""
         m = self.model
-        y = m.y
-        n = m.n
-        acceleration = m.derivatives()[n:2 * n]
-        phi, w, a = y[self.crank], y[n + self.crank], acceleration[self.crank]
-        gas = sum(torsion.linear(m.tt_tables[k], y[m.tt_node[k]] - m.tt_offset[k], CYCLE)
-                  for k in range(m.tt_node.size) if m.tt_node[k] == self.crank)
-        masses = 0.0
-        for k in self.cylinders:
-            j, dj = m.variable_inertia(k)
-            masses -= j * a + 0.5 * dj * w * w
-        engine = gas + masses
-        compensation = rod = math.nan
-        psi, psi_dot = phi, w
-        if m.kdf is not None:
-            j, dj = m.variable_inertia(m.kdf.index)
-            compensation = -(j * a + 0.5 * dj * w * w)
-            psi, psi_dot, rod = m.kdf.outputs(phi, w, a)
-        spring = m.springs[self.clutch]
-        delta = y[spring.upstream] - y[spring.downstream]
-        rate = y[n + spring.upstream] - y[n + spring.downstream]
-        clutch = float(sum(torsion.spring_torque(m.sp_par[self.clutch], delta, rate)))
-        load_torque = math.nan
-        if m.load_mode == torsion.LOAD_DYNO:
-            p = m.load_par
-            load_torque = p[1] + p[2] * (y[n + m.load_node] - p[0]) + y[2 * n + torsion.DYNO]
-        positions = [phi, psi, y[self.gearbox]]
-        velocities = [w, psi_dot, y[n + self.gearbox]]
+        phi, w = m.angle(self.crank), m.speed(self.crank)
+        a = m.accelerations()[self.crank]
+        engine = m.gas_torque(self.crank) + m.mass_torque(self.crank, a)
+        compensation = m.compensation_torque(a)
+        psi, psi_dot, rod = m.kdf.outputs(phi, w, a) if m.kdf is not None else (phi, w, math.nan)
+        clutch = m.spring_torque(self.clutch)
+        positions = [phi, psi, m.angle(self.gearbox)]
+        velocities = [w, psi_dot, m.speed(self.gearbox)]
         efforts = [engine, compensation, clutch]
         if self.secondary is not None:
-            arc = m.springs[0]
-            positions.append(y[self.secondary])
-            velocities.append(y[n + self.secondary])
-            efforts.append(float(sum(torsion.spring_torque(m.sp_par[0], y[arc.upstream] - y[arc.downstream],
-                                                           y[n + arc.upstream] - y[n + arc.downstream]))))
+            positions.append(m.angle(self.secondary))
+            velocities.append(m.speed(self.secondary))
+            efforts.append(m.spring_torque(self.arc))
         _, load = self.profile.at(self.time)
         return Sample(
             time=self.time, joint_names=self.joint_names, joint_positions=tuple(positions),
-            joint_velocities=tuple(velocities), joint_efforts=tuple(efforts), crank_angle=float(np.mod(phi, CYCLE)),
-            speed=w, load=load, engine_torque=engine, mean_torque=m.excitation.mean_torque(m.operating_speed, load),
-            compensation_torque=compensation, clutch_torque=clutch, load_torque=load_torque, rod_force=rod)
+            joint_velocities=tuple(velocities), joint_efforts=tuple(efforts),
+            crank_angle=float(np.mod(phi, CYCLE)), speed=w, load=load, engine_torque=engine,
+            mean_torque=m.mean_torque(load), compensation_torque=compensation,
+            clutch_torque=clutch, load_torque=m.dyno_torque(), rod_force=rod)
 
 
-def actuators(eccentricity_max, eccentricity_rate, phase_rate, time_constant):
-    """The two actuators of the mechanism: eccentricity 0 .. e_max, phase -pi .. pi."""
-    return (Actuator('actuator.eccentricity', 0.0, eccentricity_max, eccentricity_rate, time_constant),
+def actuators(eccentricity_max: float, eccentricity_rate: float, phase_rate: float,
+              time_constant: float) -> tuple[Actuator, Actuator]:
+    """The two actuators of the mechanism: eccentricity 0 .. e_max (m), phase -pi .. pi
+    (rad), with their rate limits (m/s, rad/s) and ``time_constant`` (s)."""
+    return (Actuator('actuator.eccentricity', 0.0, eccentricity_max, eccentricity_rate,
+                     time_constant),
             Actuator('actuator.phase', -math.pi, math.pi, phase_rate, time_constant))

@@ -6,12 +6,16 @@ equal steps per cycle) until two consecutive cycles agree; the order content of 
 cycle is its discrete Fourier transform: order ``k`` is bin ``2 k`` of the cycle."""
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from kdf_sim.common.units import CYCLE, RPM
 from kdf_sim.common.validation import InputError
 from kdf_sim.dynamics.torsion import spring_torque
+
+if TYPE_CHECKING:  # for the annotation only: this module needs nothing of the assembly
+    from kdf_sim.dynamics.assembly import Model
 
 MAX_STEP = 2e-4  # s: the largest step of the fixed-step RK4 (convergence study in the README)
 
@@ -25,25 +29,28 @@ class SteadyState:
     speed_rpm: float
     load: float
     order: float
-    names: tuple
-    main_order_speed_rpm: dict
-    main_order_acceleration: dict
-    vibratory_torque: dict
-    mean_speed_rpm: dict
+    names: tuple[str, ...]
+    main_order_speed_rpm: dict[str, float]
+    main_order_acceleration: dict[str, float]
+    vibratory_torque: dict[str, float]
+    mean_speed_rpm: dict[str, float]
     cycles: int
     converged: bool
-    samples: np.ndarray = field(repr=False, default=None)
+    samples: np.ndarray | None = field(repr=False, default=None)
 
 
-def order_amplitude(values, order):
-    """Peak amplitude of order ``order`` in samples uniform over one cycle (4 pi)."""
+def order_amplitude(values: np.ndarray, order: float) -> float | np.ndarray:
+    """Peak amplitude of order ``order`` in samples uniform over one cycle (4 pi), along the
+    last axis (one per row of a 2-D ``values``)."""
     n = values.shape[-1]
     phase = np.exp(-2j * math.pi * (2 * order) * np.arange(n) / n)
     return 2.0 * np.abs(values @ phase) / n
 
 
-def steady_state(model, speed, load, order, eccentricity=0.0, phase=0.0, tolerance=1e-4, max_cycles=200,
-                 min_cycles=4, max_step=MAX_STEP, warm=False):
+def steady_state(model: 'Model', speed: float, load: float, order: float,
+                 eccentricity: float = 0.0, phase: float = 0.0, tolerance: float = 1e-4,
+                 max_cycles: int = 200, min_cycles: int = 4, max_step: float = MAX_STEP,
+                 warm: bool = False) -> SteadyState:
     """Steady state of ``model`` at ``speed`` (rad/s) and ``load``; amplitudes of ``order``.
     ``tolerance``: largest change of any speed sample between two cycles, relative to the
     speed. ``warm``: continue from the model's state (the neighbouring operating point)."""
@@ -72,15 +79,20 @@ def steady_state(model, speed, load, order, eccentricity=0.0, phase=0.0, toleran
     speeds = samples[:, n:2 * n].T
     twist = {}
     for k, s in enumerate(model.springs):
-        delta = samples[:, s.upstream] - (samples[:, s.downstream] if s.downstream >= 0 else 0.0)
-        rate = samples[:, n + s.upstream] - (samples[:, n + s.downstream] if s.downstream >= 0 else 0.0)
-        torque = np.array([sum(spring_torque(model.sp_par[k], d, r)) for d, r in zip(delta, rate)])
+        grounded = s.downstream < 0
+        delta = samples[:, s.upstream] - (0.0 if grounded else samples[:, s.downstream])
+        rate = samples[:, n + s.upstream] - (0.0 if grounded else samples[:, n + s.downstream])
+        torque = np.array([sum(spring_torque(model.sp_par[k], d, r))
+                           for d, r in zip(delta, rate, strict=True)])
         twist[s.name] = 0.5 * float(np.ptp(torque))
     amplitudes = order_amplitude(speeds, order)
     return SteadyState(
         speed_rpm=speed / RPM, load=load, order=order, names=model.names,
-        main_order_speed_rpm={name: float(amplitudes[i]) / RPM for i, name in enumerate(model.names)},
-        main_order_acceleration={name: float(amplitudes[i] * order * speed) for i, name in enumerate(model.names)},
+        main_order_speed_rpm={name: float(amplitudes[i]) / RPM
+                              for i, name in enumerate(model.names)},
+        main_order_acceleration={name: float(amplitudes[i] * order * speed)
+                                 for i, name in enumerate(model.names)},
         vibratory_torque=twist,
-        mean_speed_rpm={name: float(np.mean(speeds[i])) / RPM for i, name in enumerate(model.names)},
+        mean_speed_rpm={name: float(np.mean(speeds[i])) / RPM
+                        for i, name in enumerate(model.names)},
         cycles=cycles, converged=converged, samples=samples)

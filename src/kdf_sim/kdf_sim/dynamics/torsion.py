@@ -1,7 +1,7 @@
 """Compiled core of the torsional drivetrain models: the equations of motion of a set of
 rotating bodies and their fixed-step integration (classical Runge-Kutta, 4th order).
 
-A model is a ``Plan`` of plain arrays (built by ``kdf_sim.drivetrain``):
+A model is a set of plain arrays (built by ``kdf_sim.dynamics.assembly``):
 
 - degrees of freedom ``q`` (rad) with constant inertias and absolute damping;
 - *variable inertias* on a degree of freedom: an inertia ``J(u)`` that depends on the angle
@@ -47,7 +47,7 @@ EXTRA = 4
 
 
 @njit(cache=True, error_model='numpy', fastmath=True, inline='always')
-def cell(u, period, count):
+def cell(u: float, period: float, count: int) -> tuple[int, int, float, float]:
     """The cell of ``u`` on a periodic uniform grid of ``count`` points over ``period``:
     (index, next index, position 0..1 in the cell, cell width)."""
     h = period / count
@@ -60,27 +60,30 @@ def cell(u, period, count):
 
 
 @njit(cache=True, error_model='numpy', fastmath=True, inline='always')
-def hermite(values, slopes, u, period):
+def hermite(values: np.ndarray, slopes: np.ndarray, u: float,
+            period: float) -> tuple[float, float]:
     """Periodic cubic Hermite interpolation on a uniform grid: (value, d value / du)."""
     i, j, t, h = cell(u, period, values.shape[0])
     y0, y1 = values[i], values[j]
     d0, d1 = slopes[i] * h, slopes[j] * h
     t2 = t * t
     t3 = t2 * t
-    y = (2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * d0 + (-2 * t3 + 3 * t2) * y1 + (t3 - t2) * d1
-    dy = (6 * t2 - 6 * t) * y0 + (3 * t2 - 4 * t + 1) * d0 + (-6 * t2 + 6 * t) * y1 + (3 * t2 - 2 * t) * d1
+    y = ((2 * t3 - 3 * t2 + 1) * y0 + (t3 - 2 * t2 + t) * d0 + (-2 * t3 + 3 * t2) * y1
+         + (t3 - t2) * d1)
+    dy = ((6 * t2 - 6 * t) * y0 + (3 * t2 - 4 * t + 1) * d0 + (-6 * t2 + 6 * t) * y1
+          + (3 * t2 - 2 * t) * d1)
     return y, dy / h
 
 
 @njit(cache=True, error_model='numpy', fastmath=True, inline='always')
-def linear(values, u, period):
+def linear(values: np.ndarray, u: float, period: float) -> float:
     """Periodic linear interpolation on a uniform grid."""
     i, j, t, _ = cell(u, period, values.shape[0])
     return values[i] + t * (values[j] - values[i])
 
 
 @njit(cache=True, error_model='numpy', fastmath=True, inline='always')
-def spring_torque(p, delta, rate):
+def spring_torque(p: np.ndarray, delta: float, rate: float) -> tuple[float, float]:
     """Elastic torque of a spring row ``p`` at the relative angle ``delta`` and its
     dissipative torque at the relative speed ``rate`` (both act against ``delta``)."""
     a = abs(delta)
@@ -99,7 +102,7 @@ def spring_torque(p, delta, rate):
 
 
 @njit(cache=True, error_model='numpy', fastmath=True)
-def spring_energy(p, delta):
+def spring_energy(p: np.ndarray, delta: float) -> float:
     """Potential energy of a spring row at the relative angle ``delta`` (J)."""
     a = abs(delta)
     if a <= p[ANGLE1]:
@@ -113,11 +116,42 @@ def spring_energy(p, delta):
 
 
 @njit(cache=True, error_model='numpy', fastmath=True, inline='always')
-def derivatives(y, out, n, inertia, damping,
-                vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
-                tt_node, tt_offset, tt_tables,
-                sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par,
-                load_mode, load_node, load_par, mass, torque, m_tv, m_vv, t_v):
+def pendulums(q: np.ndarray, w: np.ndarray, pd_rotor: np.ndarray, pd_dof: np.ndarray,
+              pd_par: np.ndarray, mass: np.ndarray, torque: np.ndarray, m_tv: np.ndarray,
+              m_vv: np.ndarray, t_v: np.ndarray, dissipated: float) -> float:
+    """Centrifugal pendulums at angles ``q`` and speeds ``w``: each pendulum's row
+    (M_tv thetaddot + M_vv vddot = t_v) is solved for vddot and substituted into its rotor's
+    row of ``mass`` and ``torque`` (a Schur complement of the mass matrix); the pendulum's own
+    row is left to ``derivatives`` with its ``m_tv``, ``m_vv``, ``t_v``. Returns
+    ``dissipated`` (W) with the pendulums' damping added."""
+    for k in range(pd_rotor.shape[0]):
+        rotor, v = pd_rotor[k], pd_dof[k]
+        p = pd_par[k]
+        m, big, small = p[P_MASS], p[P_RADIUS], p[P_LENGTH]
+        c = math.cos(q[v])
+        sn = math.sin(q[v])
+        wt, wv = w[rotor], w[v]
+        m_tv[k] = m * (small * small + big * small * c)
+        m_vv[k] = m * small * small
+        t_v[k] = -p[P_DAMPING] * wv - m * big * small * wt * wt * sn
+        dissipated += p[P_DAMPING] * wv * wv
+        mass[rotor] += (m * (big * big + small * small + 2 * big * small * c)
+                        - m_tv[k] * m_tv[k] / m_vv[k])
+        torque[rotor] += (m * big * small * sn * (2 * wt * wv + wv * wv)
+                          - m_tv[k] * t_v[k] / m_vv[k])
+        mass[v] = 1.0  # its row is solved by derivatives
+    return dissipated
+
+
+@njit(cache=True, error_model='numpy', fastmath=True, inline='always')
+def derivatives(y: np.ndarray, out: np.ndarray, n: int, inertia: np.ndarray, damping: np.ndarray,
+                vi_node: np.ndarray, vi_ratio: np.ndarray, vi_offset: np.ndarray,
+                vi_values: np.ndarray, vi_slopes: np.ndarray,
+                tt_node: np.ndarray, tt_offset: np.ndarray, tt_tables: np.ndarray,
+                sp_i: np.ndarray, sp_j: np.ndarray, sp_par: np.ndarray,
+                pd_rotor: np.ndarray, pd_dof: np.ndarray, pd_par: np.ndarray,
+                load_mode: int, load_node: int, load_par: np.ndarray, mass: np.ndarray,
+                torque: np.ndarray, m_tv: np.ndarray, m_vv: np.ndarray, t_v: np.ndarray) -> None:
     """Time derivative of the state ``y`` into ``out``. ``load_par``: dyno [reference speed,
     feed-forward torque, gain, integral gain]; road [a, b]. ``mass`` and ``torque`` are
     scratch arrays of length n, ``m_tv``, ``m_vv``, ``t_v`` of the number of pendulums."""
@@ -167,27 +201,13 @@ def derivatives(y, out, n, inertia, damping,
         t = -(load_par[0] + load_par[1] * s * abs(s))
         torque[load_node] += t
         work_load = t * s
-    # Centrifugal pendulums: each pendulum's row (M_tv thetaddot + M_vv vddot = t_v) is solved
-    # for vddot and substituted into its rotor's row (a Schur complement of the mass matrix).
-    count = pd_rotor.shape[0]
-    for k in range(count):
-        rotor, v = pd_rotor[k], pd_dof[k]
-        p = pd_par[k]
-        m, big, small = p[P_MASS], p[P_RADIUS], p[P_LENGTH]
-        c = math.cos(q[v])
-        sn = math.sin(q[v])
-        wt, wv = w[rotor], w[v]
-        m_tv[k] = m * (small * small + big * small * c)
-        m_vv[k] = m * small * small
-        t_v[k] = -p[P_DAMPING] * wv - m * big * small * wt * wt * sn
-        dissipated += p[P_DAMPING] * wv * wv
-        mass[rotor] += m * (big * big + small * small + 2 * big * small * c) - m_tv[k] * m_tv[k] / m_vv[k]
-        torque[rotor] += m * big * small * sn * (2 * wt * wv + wv * wv) - m_tv[k] * t_v[k] / m_vv[k]
-        mass[v] = 1.0  # its row is solved below
+    # Centrifugal pendulums, their rows eliminated.
+    dissipated = pendulums(q, w, pd_rotor, pd_dof, pd_par, mass, torque, m_tv, m_vv, t_v,
+                           dissipated)
     for k in range(n):
         out[k] = w[k]
         out[n + k] = torque[k] / mass[k]
-    for k in range(count):
+    for k in range(pd_rotor.shape[0]):
         out[n + pd_dof[k]] = (t_v[k] - m_tv[k] * out[n + pd_rotor[k]]) / m_vv[k]
     out[2 * n + WORK_TABLES] = work_tables
     out[2 * n + WORK_LOAD] = work_load
@@ -195,10 +215,13 @@ def derivatives(y, out, n, inertia, damping,
 
 
 @njit(cache=True, error_model='numpy', fastmath=True)
-def integrate(y, h, steps, n, inertia, damping,
-              vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
-              tt_node, tt_offset, tt_tables,
-              sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par, load_mode, load_node, load_par):
+def integrate(y: np.ndarray, h: float, steps: int, n: int, inertia: np.ndarray,
+              damping: np.ndarray, vi_node: np.ndarray, vi_ratio: np.ndarray,
+              vi_offset: np.ndarray, vi_values: np.ndarray, vi_slopes: np.ndarray,
+              tt_node: np.ndarray, tt_offset: np.ndarray, tt_tables: np.ndarray,
+              sp_i: np.ndarray, sp_j: np.ndarray, sp_par: np.ndarray,
+              pd_rotor: np.ndarray, pd_dof: np.ndarray, pd_par: np.ndarray,
+              load_mode: int, load_node: int, load_par: np.ndarray) -> None:
     """Advances ``y`` in place by ``steps`` RK4 steps of ``h`` seconds."""
     size = y.shape[0]
     k1 = np.empty(size)
@@ -212,39 +235,42 @@ def integrate(y, h, steps, n, inertia, damping,
     m_vv = np.empty(pd_rotor.shape[0])
     t_v = np.empty(pd_rotor.shape[0])
     for _ in range(steps):
-        derivatives(y, k1, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
-                    tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par,
-                    load_mode, load_node, load_par, mass, torque, m_tv, m_vv, t_v)
+        derivatives(y, k1, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values,
+                    vi_slopes, tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor,
+                    pd_dof, pd_par, load_mode, load_node, load_par, mass, torque, m_tv, m_vv, t_v)
         for m in range(size):
             tmp[m] = y[m] + 0.5 * h * k1[m]
-        derivatives(tmp, k2, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
-                    tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par,
-                    load_mode, load_node, load_par, mass, torque, m_tv, m_vv, t_v)
+        derivatives(tmp, k2, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values,
+                    vi_slopes, tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor,
+                    pd_dof, pd_par, load_mode, load_node, load_par, mass, torque, m_tv, m_vv, t_v)
         for m in range(size):
             tmp[m] = y[m] + 0.5 * h * k2[m]
-        derivatives(tmp, k3, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
-                    tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par,
-                    load_mode, load_node, load_par, mass, torque, m_tv, m_vv, t_v)
+        derivatives(tmp, k3, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values,
+                    vi_slopes, tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor,
+                    pd_dof, pd_par, load_mode, load_node, load_par, mass, torque, m_tv, m_vv, t_v)
         for m in range(size):
             tmp[m] = y[m] + h * k3[m]
-        derivatives(tmp, k4, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
-                    tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par,
-                    load_mode, load_node, load_par, mass, torque, m_tv, m_vv, t_v)
+        derivatives(tmp, k4, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values,
+                    vi_slopes, tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor,
+                    pd_dof, pd_par, load_mode, load_node, load_par, mass, torque, m_tv, m_vv, t_v)
         for m in range(size):
             y[m] += h / 6.0 * (k1[m] + 2.0 * k2[m] + 2.0 * k3[m] + k4[m])
 
 
 @njit(cache=True, error_model='numpy', fastmath=True)
-def record(y, h, every, samples, n, inertia, damping,
-           vi_node, vi_ratio, vi_offset, vi_values, vi_slopes,
-           tt_node, tt_offset, tt_tables,
-           sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par, load_mode, load_node, load_par):
+def record(y: np.ndarray, h: float, every: int, samples: np.ndarray, n: int,
+           inertia: np.ndarray, damping: np.ndarray, vi_node: np.ndarray, vi_ratio: np.ndarray,
+           vi_offset: np.ndarray, vi_values: np.ndarray, vi_slopes: np.ndarray,
+           tt_node: np.ndarray, tt_offset: np.ndarray, tt_tables: np.ndarray,
+           sp_i: np.ndarray, sp_j: np.ndarray, sp_par: np.ndarray,
+           pd_rotor: np.ndarray, pd_dof: np.ndarray, pd_par: np.ndarray,
+           load_mode: int, load_node: int, load_par: np.ndarray) -> int:
     """Integrates ``every`` steps per row of ``samples`` and writes the state after each
-    row's steps into it."""
+    row's steps into it; returns the number of rows."""
     rows = samples.shape[0]
     for r in range(rows):
         integrate(y, h, every, n, inertia, damping, vi_node, vi_ratio, vi_offset, vi_values,
-                  vi_slopes, tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor, pd_dof, pd_par,
-                  load_mode, load_node, load_par)
+                  vi_slopes, tt_node, tt_offset, tt_tables, sp_i, sp_j, sp_par, pd_rotor, pd_dof,
+                  pd_par, load_mode, load_node, load_par)
         samples[r, :] = y
     return rows

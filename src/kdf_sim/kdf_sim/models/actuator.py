@@ -9,7 +9,8 @@ class Actuator:
     """Follows a command with time constant ``time_constant`` (s), at most ``rate_limit``
     (units/s), within ``[low, high]``."""
 
-    def __init__(self, name, low, high, rate_limit, time_constant, initial=0.0):
+    def __init__(self, name: str, low: float, high: float, rate_limit: float, time_constant: float,
+                 initial: float = 0.0):
         self.name = name
         self.low = in_range(f'{name}.low', low)
         self.high = in_range(f'{name}.high', high, self.low)
@@ -20,14 +21,17 @@ class Actuator:
         self.rate = 0.0
         self.rate_limited = False
 
-    def set_command(self, value):
-        """Takes a new command; values beyond the travel are held at the end stop."""
+    def set_command(self, value: float) -> bool:
+        """Takes a new command; values beyond the travel are held at the end stop. True if
+        the command was held."""
         self.command = min(max(value, self.low), self.high)
         return self.command != value
 
-    def step(self, dt):
-        """Advances by ``dt`` seconds (exact for the first-order part, the rate limit applied to it)."""
-        target = self.position + (self.command - self.position) * (1.0 - math.exp(-dt / self.time_constant))
+    def step(self, dt: float) -> None:
+        """Advances by ``dt`` seconds (exact for the first-order part, the rate limit applied
+        to it)."""
+        approach = 1.0 - math.exp(-dt / self.time_constant)
+        target = self.position + (self.command - self.position) * approach
         move = target - self.position
         limit = self.rate_limit * dt
         self.rate_limited = abs(move) > limit

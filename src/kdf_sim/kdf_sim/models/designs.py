@@ -8,16 +8,20 @@ from kdf_sim.models.mechanism import Geometry, Masses, check_assembly
 
 @dataclass(frozen=True)
 class Design:
+    """A KDF mechanism (geometry and masses), its eccentricity travel from 0 to
+    ``eccentricity_max`` (m), and the name of the engine it is made for."""
+
     engine: str
     geometry: Geometry
     masses: Masses
     eccentricity_max: float
 
     def __post_init__(self):
-        in_range('design.eccentricity_max', self.eccentricity_max, 0.0, self.geometry.r_pg, 'm', low_open=True)
+        in_range('design.eccentricity_max', self.eccentricity_max, 0.0, self.geometry.r_pg, 'm',
+                 low_open=True)
         check_assembly(self.geometry, self.eccentricity_max)
 
-    def with_parameters(self, **values):
+    def with_parameters(self, **values: float) -> 'Design':
         """A copy with some parameters changed, by name: ``flywheel`` and the other mass
         names, ``r_cg``, ``r_pg``, ``crank_radius``, ``rod_length``, ``eccentricity_max``."""
         geometry = {k: v for k, v in values.items() if k in Geometry.__dataclass_fields__}
@@ -26,8 +30,8 @@ class Design:
         unknown = set(rest) - {'eccentricity_max'}
         if unknown:
             raise InputError(sorted(unknown)[0], 'is not a parameter of the design')
-        return replace(self, geometry=replace(self.geometry, **geometry), masses=replace(self.masses, **masses),
-                       **rest)
+        return replace(self, geometry=replace(self.geometry, **geometry),
+                       masses=replace(self.masses, **masses), **rest)
 
 
 # Mechanism for the 1.0 l three-cylinder: planet ratio 1.5 (the main order), 60 mm carrier.
@@ -36,22 +40,22 @@ class Design:
 I3_DESIGN = Design(
     engine='i3_1l0_turbo',
     geometry=Geometry(r_cg=0.036, r_pg=0.024, crank_radius=0.070, rod_length=0.080),
-    masses=Masses(flywheel=0.08, planet_mass=0.5, planet_inertia=1.5e-4, pin_mass=0.05, rod_mass=0.15,
-                  rod_inertia=1.0e-4, rod_centre=0.5, counterweight_inertia=2.0e-3),
+    masses=Masses(flywheel=0.08, planet_mass=0.5, planet_inertia=1.5e-4, pin_mass=0.05,
+                  rod_mass=0.15, rod_inertia=1.0e-4, rod_centre=0.5, counterweight_inertia=2.0e-3),
     eccentricity_max=0.003)
 
 # Mechanism for the 2.0 l four-cylinder diesel: planet ratio 2.
 I4_DESIGN = Design(
     engine='i4_2l0_turbo_diesel',
     geometry=Geometry(r_cg=0.040, r_pg=0.020, crank_radius=0.070, rod_length=0.080),
-    masses=Masses(flywheel=0.10, planet_mass=0.45, planet_inertia=1.0e-4, pin_mass=0.05, rod_mass=0.15,
-                  rod_inertia=1.0e-4, rod_centre=0.5, counterweight_inertia=2.0e-3),
+    masses=Masses(flywheel=0.10, planet_mass=0.45, planet_inertia=1.0e-4, pin_mass=0.05,
+                  rod_mass=0.15, rod_inertia=1.0e-4, rod_centre=0.5, counterweight_inertia=2.0e-3),
     eccentricity_max=0.003)
 
 DESIGNS = {I3_DESIGN.engine: I3_DESIGN, I4_DESIGN.engine: I4_DESIGN}
 
 
-def builtin_design(engine):
+def builtin_design(engine: str) -> Design:
     """The built-in design for the engine called ``engine``."""
     if engine not in DESIGNS:
         raise InputError('engine', f'no built-in KDF design for {engine!r} (designs exist for: '

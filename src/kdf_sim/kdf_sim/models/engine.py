@@ -4,6 +4,7 @@ Every engine model answers ``torque(angle, speed, load)`` (N m) with ``angle`` t
 angle from the start of the four-stroke cycle (rad), ``speed`` in rad/s and ``load`` the
 fraction of full load, and ``mean_torque(speed, load)``."""
 import math
+from collections.abc import Callable, Iterable, Sequence
 from fractions import Fraction
 from functools import reduce
 
@@ -11,14 +12,14 @@ import numpy as np
 
 from kdf_sim.common.units import CYCLE, RPM
 from kdf_sim.common.validation import InputError, finite, in_range, positive
-from kdf_sim.models.pressure import AMBIENT
+from kdf_sim.models.pressure import AMBIENT, Cylinder, PressureModel
 
 
 class HarmonicTorque:
     """A mean torque plus harmonics ``amplitude * cos(order * angle + phase)``, given at
     full load and scaled in proportion to the load."""
 
-    def __init__(self, mean, harmonics):
+    def __init__(self, mean: float, harmonics: Iterable[Sequence[float]]):
         self.mean = finite('torque.mean', mean)
         self.harmonics = []
         for i, h in enumerate(harmonics):
@@ -28,40 +29,45 @@ class HarmonicTorque:
             self.harmonics.append((order, amplitude, phase))
 
     @classmethod
-    def from_config(cls, config, field='torque'):
+    def from_config(cls, config: object, field: str = 'torque') -> 'HarmonicTorque':
         """From ``{mean: N m, harmonics: [{order, amplitude, phase}, ...]}``."""
         if not isinstance(config, dict):
             raise InputError(field, 'must be a mapping with mean and harmonics')
         unknown = set(config) - {'mean', 'harmonics'}
         if unknown:
-            raise InputError(f'{field}.{sorted(unknown)[0]}', 'unknown key (allowed: mean, harmonics)')
+            raise InputError(f'{field}.{sorted(unknown)[0]}',
+                             'unknown key (allowed: mean, harmonics)')
         harmonics = config.get('harmonics', [])
         if not isinstance(harmonics, list):
             raise InputError(f'{field}.harmonics', 'must be a list of {order, amplitude, phase}')
         rows = []
         for i, h in enumerate(harmonics):
-            if not isinstance(h, dict) or set(h) - {'order', 'amplitude', 'phase'} or 'order' not in h \
-                    or 'amplitude' not in h:
-                raise InputError(f'{field}.harmonics[{i}]', 'must be {order, amplitude, phase (optional)}')
+            if not isinstance(h, dict) or set(h) - {'order', 'amplitude', 'phase'} \
+                    or 'order' not in h or 'amplitude' not in h:
+                raise InputError(f'{field}.harmonics[{i}]',
+                                 'must be {order, amplitude, phase (optional)}')
             rows.append((h['order'], h['amplitude'], h.get('phase', 0.0)))
         try:
             return cls(config.get('mean', 0.0), rows)
         except InputError as error:
             raise error.within('torque', field) from None
 
-    def torque(self, angle, speed=0.0, load=1.0):
-        """Torque (N m) at the crank angle ``angle`` (rad: a float, or an array)."""
+    def torque(self, angle: float | np.ndarray, speed: float = 0.0,
+               load: float = 1.0) -> float | np.ndarray:
+        """Torque (N m) at the crank angle ``angle`` (rad: a float, or an array); ``speed``
+        (rad/s) does not enter."""
         cos = math.cos if isinstance(angle, float) else np.cos
         total = self.mean
         for order, amplitude, phase in self.harmonics:
             total = total + amplitude * cos(order * angle + phase)
         return load * total
 
-    def mean_torque(self, speed=0.0, load=1.0):
+    def mean_torque(self, speed: float = 0.0, load: float = 1.0) -> float:
+        """Mean torque (N m) at ``load``, the same at every ``speed`` (rad/s)."""
         return load * self.mean
 
     @property
-    def period(self):
+    def period(self) -> float:
         """The torque's own period in crank angle (rad): 2 pi over the greatest common
         divisor of its orders (orders taken as fractions with denominators up to 1000)."""
         if not self.harmonics:
@@ -76,7 +82,8 @@ def _fraction_gcd(a, b):
                     a.denominator * b.denominator)
 
 
-def harmonic_analysis(torque, max_order=12.0, points=4096):
+def harmonic_analysis(torque: Callable[[np.ndarray], np.ndarray], max_order: float = 12.0,
+                      points: int = 4096) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     """Mean and order content of a torque over the four-stroke cycle: ``(mean, orders,
     amplitudes, phases)`` with the torque = mean + sum amplitude cos(order angle + phase).
 
@@ -88,7 +95,8 @@ def harmonic_analysis(torque, max_order=12.0, points=4096):
     angle = np.arange(points) * (CYCLE / points)
     spectrum = np.fft.rfft(np.asarray(torque(angle), dtype=float)) / points
     bins = np.arange(1, int(2 * max_order) + 1)
-    return (float(spectrum[0].real), bins / 2.0, 2.0 * np.abs(spectrum[bins]), np.angle(spectrum[bins]))
+    return (float(spectrum[0].real), bins / 2.0, 2.0 * np.abs(spectrum[bins]),
+            np.angle(spectrum[bins]))
 
 
 class SliderCrankEngine:
@@ -97,17 +105,21 @@ class SliderCrankEngine:
     ``omega``; ``x`` the piston travel, ``'`` derivatives by the cylinder's crank angle),
     the cylinders phased by the firing order at equal intervals of ``4 pi / z``.
 
-    ``pressure`` is a model of ``kdf_sim.pressure``; ``full_load`` ((speed in rpm, ...),
+    ``pressure`` is a model of ``kdf_sim.models.pressure``; ``full_load`` ((speed in rpm, ...),
     (torque in N m, ...)) the mean torque at full load over speed, to which a single-zone
     pressure model is calibrated."""
 
-    def __init__(self, name, cylinder, firing_order, pressure, full_load=None, crankcase=AMBIENT):
+    def __init__(self, name: str, cylinder: Cylinder, firing_order: Sequence[int],
+                 pressure: PressureModel,
+                 full_load: tuple[Sequence[float], Sequence[float]] | None = None,
+                 crankcase: float = AMBIENT):
         self.name = name
         self.cylinder = cylinder
         z = len(firing_order)
         if sorted(firing_order) != list(range(1, z + 1)) or firing_order[0] != 1:
-            raise InputError('engine.firing_order', f'must start with 1 and name each of cylinders 1..{z} once, '
-                                                    f'got {list(firing_order)}')
+            raise InputError('engine.firing_order',
+                             f'must start with 1 and name each of cylinders 1..{z} once, '
+                             f'got {list(firing_order)}')
         self.firing_order = tuple(firing_order)
         # Angle of each cylinder's firing TDC in the cycle, by cylinder number 1..z.
         self.offsets = np.array([self.firing_order.index(n) * CYCLE / z for n in range(1, z + 1)])
@@ -117,50 +129,54 @@ class SliderCrankEngine:
         if full_load is not None:
             speeds, torques = (np.asarray(v, dtype=float) for v in full_load)
             if speeds.size < 1 or speeds.shape != torques.shape or np.any(np.diff(speeds) <= 0):
-                raise InputError('engine.full_load', 'needs increasing speeds (rpm) and as many torques (N m)')
+                raise InputError('engine.full_load',
+                                 'needs increasing speeds (rpm) and as many torques (N m)')
             self.full_load = (speeds * RPM, torques)
             if hasattr(pressure, 'calibrate'):
                 pressure.calibrate(self._mean_torque_with_heat, self.full_load_torque)
 
     @property
-    def cylinders(self):
+    def cylinders(self) -> int:
+        """Number of cylinders."""
         return len(self.firing_order)
 
     @property
-    def main_order(self):
+    def main_order(self) -> float:
         """z / 2: the lowest order in which identical cylinders add up."""
         return self.cylinders / 2
 
-    def full_load_torque(self, speed):
+    def full_load_torque(self, speed: float) -> float:
         """Mean torque at full load (N m) at ``speed`` (rad/s), held beyond the curve's ends."""
         speeds, torques = self.full_load
         return float(np.interp(speed, speeds, torques))
 
-    def cylinder_angles(self, angle):
+    def cylinder_angles(self, angle: float | np.ndarray) -> np.ndarray:
         """Each cylinder's angle from its firing TDC (rad): array (cylinders, len(angle))."""
         return np.mod(np.atleast_1d(angle)[None, :] - self.offsets[:, None], CYCLE)
 
-    def gas_torques(self, angle, speed, load):
+    def gas_torques(self, angle: float | np.ndarray, speed: float, load: float) -> np.ndarray:
         """Gas torque of each cylinder (N m), array (cylinders, len(angle))."""
         alpha = self.cylinder_angles(angle)
         _, dx, _ = self.cylinder.stroke(alpha)
         p = self.pressure_model.pressure(alpha, speed, load)
         return (p - self.crankcase) * self.cylinder.area * dx
 
-    def mass_torques(self, angle, speed):
+    def mass_torques(self, angle: float | np.ndarray, speed: float) -> np.ndarray:
         """Torque of the oscillating masses of each cylinder at constant speed (N m)."""
         _, dx, ddx = self.cylinder.stroke(self.cylinder_angles(angle))
         return -self.cylinder.oscillating_mass * dx * ddx * speed ** 2
 
-    def cylinder_torques(self, angle, speed, load):
+    def cylinder_torques(self, angle: float | np.ndarray, speed: float, load: float) -> np.ndarray:
+        """Gas and mass torque of each cylinder (N m), array (cylinders, len(angle))."""
         return self.gas_torques(angle, speed, load) + self.mass_torques(angle, speed)
 
-    def torque(self, angle, speed, load=1.0):
+    def torque(self, angle: float | np.ndarray, speed: float,
+               load: float = 1.0) -> float | np.ndarray:
         """Total engine torque on the crankshaft (N m); a float for a float ``angle``."""
         total = self.cylinder_torques(angle, speed, load).sum(axis=0)
         return float(total[0]) if np.ndim(angle) == 0 else total
 
-    def mean_torque(self, speed, load=1.0):
+    def mean_torque(self, speed: float, load: float = 1.0) -> float:
         """Mean torque over the cycle (N m): the indicated work of the cylinders per 4 pi.
         The pressure is c1 shape1 + c2 shape2 on the model's grid, so the mean is
         ``c1 M1 + c2 M2 + M0`` with the shapes' mean torques, computed once."""

@@ -42,12 +42,12 @@ class Geometry:
             raise InputError('mechanism.branch', f'must be +1 or -1, got {self.branch!r}')
 
     @property
-    def ratio(self):
+    def ratio(self) -> float:
         """i = r_cg / r_pg: the main order of the non-uniformity."""
         return self.r_cg / self.r_pg
 
     @property
-    def carrier(self):
+    def carrier(self) -> float:
         """k = r_cg + r_pg: length of the planet carrier AB (m)."""
         return self.r_cg + self.r_pg
 
@@ -74,14 +74,15 @@ class Kinematics:
     ddrod_angle: np.ndarray
 
 
-def kinematics(geometry, eccentricity, phase, phi):
+def kinematics(geometry: Geometry, eccentricity: float, phase: float,
+               phi: np.ndarray) -> Kinematics:
     """Kinematics at the crank angles ``phi`` (rad, array) for eccentricity ``e`` (m) and
     phase ``beta`` (rad). InputError if the mechanism cannot assemble at some angle."""
     g = geometry
     e = in_range('eccentricity', eccentricity, 0.0, g.r_pg, 'm')
     beta = in_range('phase', phase)
     phi = np.asarray(phi, dtype=float)
-    i, k, a, l = g.ratio, g.carrier, g.crank_radius, g.rod_length
+    i, k, a, rod = g.ratio, g.carrier, g.crank_radius, g.rod_length
     carrier = np.exp(1j * phi)
     pin = e * np.exp(1j * (phi + i * (phi - beta)))
     b = k * carrier
@@ -100,11 +101,11 @@ def kinematics(geometry, eccentricity, phase, phi):
     ddrho = drho * z.real + rho * dz.real
     dgamma, ddgamma = z.imag, dz.imag
     # Angle at A between AC and AD: arccos of u(rho).
-    u = (a * a + rho * rho - l * l) / (2 * a * rho)
+    u = (a * a + rho * rho - rod * rod) / (2 * a * rho)
     if np.any(np.abs(u) > 1 - TOGGLE_MARGIN):
         raise InputError('mechanism', _assembly_message(g, e, rho))
-    du = 1 / (2 * a) - (a * a - l * l) / (2 * a * rho ** 2)
-    ddu = (a * a - l * l) / (a * rho ** 3)
+    du = 1 / (2 * a) - (a * a - rod * rod) / (2 * a * rho ** 2)
+    ddu = (a * a - rod * rod) / (a * rho ** 3)
     root = np.sqrt(1 - u * u)
     dacos, ddacos = -1 / root, -u / root ** 3
     s = g.branch
@@ -117,26 +118,26 @@ def kinematics(geometry, eccentricity, phase, phi):
     d = a * np.exp(1j * psi)
     dd = 1j * dpsi * d
     ddd = (1j * ddpsi - dpsi ** 2) * d
-    rod = d - c
-    w = (dd - dc) / rod
-    dw = (ddd - ddc) / rod - w ** 2
+    cd = d - c
+    w = (dd - dc) / cd
+    dw = (ddd - ddc) / cd - w ** 2
     return Kinematics(phi=phi, psi=psi, dpsi=dpsi, ddpsi=ddpsi, b=b, c=c, d=d, db=db, dc=dc, dd=dd,
-                      ddb=ddb, ddc=ddc, ddd=ddd, rod_angle=np.angle(rod), drod_angle=w.imag,
+                      ddb=ddb, ddc=ddc, ddd=ddd, rod_angle=np.angle(cd), drod_angle=w.imag,
                       ddrod_angle=dw.imag)
 
 
-def check_assembly(geometry, eccentricity_max):
+def check_assembly(geometry: Geometry, eccentricity_max: float) -> None:
     """InputError unless the mechanism assembles (away from a toggle) at every angle for every
-    eccentricity up to ``eccentricity_max``: then |C| sweeps [k - e_max, k + e_max] (e_max <= r_pg < k,
-    so C never reaches A)."""
+    eccentricity up to ``eccentricity_max``: then |C| sweeps [k - e_max, k + e_max]
+    (e_max <= r_pg < k, so C never reaches A)."""
     g = geometry
-    k, a, l = g.carrier, g.crank_radius, g.rod_length
+    k, a, rod = g.carrier, g.crank_radius, g.rod_length
     rho = np.array([k - eccentricity_max, k + eccentricity_max])
     # u(rho) is increasing for a < l, else convex with its minimum at sqrt(a^2 - l^2):
     # the ends and that point bound it.
-    if a > l and rho[0] <= math.sqrt(a * a - l * l) <= rho[-1]:
-        rho = np.append(rho, math.sqrt(a * a - l * l))
-    u = (a * a + rho * rho - l * l) / (2 * a * rho)
+    if a > rod and rho[0] <= math.sqrt(a * a - rod * rod) <= rho[-1]:
+        rho = np.append(rho, math.sqrt(a * a - rod * rod))
+    u = (a * a + rho * rho - rod * rod) / (2 * a * rho)
     if np.any(np.abs(u) > 1 - TOGGLE_MARGIN):
         raise InputError('mechanism', _assembly_message(g, eccentricity_max, rho))
 
@@ -144,9 +145,9 @@ def check_assembly(geometry, eccentricity_max):
 def _assembly_message(g, e, rho):
     return (f'cannot assemble: the rod (rod_length {g.rod_length:g} m) and the output crank '
             f'(crank_radius {g.crank_radius:g} m) reach distances from A in '
-            f'[{abs(g.crank_radius - g.rod_length):g}, {g.crank_radius + g.rod_length:g}] m, but the crank '
-            f'pin C (carrier r_cg + r_pg = {g.carrier:g} m, eccentricity {e:g} m) moves over '
-            f'[{rho.min():g}, {rho.max():g}] m')
+            f'[{abs(g.crank_radius - g.rod_length):g}, {g.crank_radius + g.rod_length:g}] m, '
+            f'but the crank pin C (carrier r_cg + r_pg = {g.carrier:g} m, eccentricity {e:g} m) '
+            f'moves over [{rho.min():g}, {rho.max():g}] m')
 
 
 @dataclass(frozen=True)
@@ -182,30 +183,35 @@ class Dynamics:
     inertia: np.ndarray
     dinertia: np.ndarray
 
-    def drive_torque(self, speed, acceleration=0.0):
+    def drive_torque(self, speed: float | np.ndarray,
+                     acceleration: float | np.ndarray = 0.0) -> np.ndarray:
         """Torque the crankshaft must apply to drive the mechanism (N m): the Lagrange
         equation of the one-degree-of-freedom mechanism, ``J phiddot + J' phidot^2 / 2``.
         At uniform speed this is the paper's compensation torque (eq. 2 with all bodies)."""
         return self.inertia * acceleration + 0.5 * self.dinertia * speed ** 2
 
 
-def dynamics(geometry, masses, eccentricity, phase, phi):
+def dynamics(geometry: Geometry, masses: Masses, eccentricity: float, phase: float,
+             phi: np.ndarray) -> Dynamics:
     """Reduced inertia ``J = J_const + I psi'^2 + m_pin |C'|^2 + m_rod |G'|^2 + I_rod theta'^2``
     and its derivative, at the crank angles ``phi``."""
     k = kinematics(geometry, eccentricity, phase, phi)
     m = masses
     ratio = geometry.ratio
-    constant = m.planet_mass * geometry.carrier ** 2 + m.planet_inertia * (1 + ratio) ** 2 + m.counterweight_inertia
+    constant = (m.planet_mass * geometry.carrier ** 2 + m.planet_inertia * (1 + ratio) ** 2
+                + m.counterweight_inertia)
     dg = k.dc + m.rod_centre * (k.dd - k.dc)
     ddg = k.ddc + m.rod_centre * (k.ddd - k.ddc)
     inertia = (constant + m.flywheel * k.dpsi ** 2 + m.pin_mass * np.abs(k.dc) ** 2
                + m.rod_mass * np.abs(dg) ** 2 + m.rod_inertia * k.drod_angle ** 2)
     dinertia = 2 * (m.flywheel * k.dpsi * k.ddpsi + m.pin_mass * np.real(np.conj(k.dc) * k.ddc)
-                    + m.rod_mass * np.real(np.conj(dg) * ddg) + m.rod_inertia * k.drod_angle * k.ddrod_angle)
+                    + m.rod_mass * np.real(np.conj(dg) * ddg)
+                    + m.rod_inertia * k.drod_angle * k.ddrod_angle)
     return Dynamics(kinematics=k, inertia=inertia, dinertia=dinertia)
 
 
-def rod_force(kin, flywheel_inertia, speed, acceleration=0.0):
+def rod_force(kin: Kinematics, flywheel_inertia: float, speed: float | np.ndarray,
+              acceleration: float | np.ndarray = 0.0) -> np.ndarray:
     """Axial force in the rod (N, tension positive) that accelerates the flywheel, the rod
     taken as a two-force member: the power the rod delivers at D, ``-F (u . D') phidot``
     with ``u`` the unit vector from C to D, equals ``I psidot psiddot``."""

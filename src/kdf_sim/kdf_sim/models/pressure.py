@@ -5,9 +5,12 @@ stroke (firing TDC), over [0, 4 pi). Pressures are absolute, in Pa. Every model 
 ``pressure(alpha, speed, load)`` (vectorised in ``alpha``)."""
 import csv
 import math
+import os
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.integrate import solve_ivp
 
 from kdf_sim.common.units import CYCLE
@@ -30,21 +33,23 @@ class Cylinder:
     def __post_init__(self):
         positive('cylinder.bore', self.bore, 'm')
         positive('cylinder.crank_radius', self.crank_radius, 'm')
-        in_range('cylinder.rod_length', self.rod_length, self.crank_radius, math.inf, 'm', low_open=True)
+        in_range('cylinder.rod_length', self.rod_length, self.crank_radius, math.inf, 'm',
+                 low_open=True)
         in_range('cylinder.compression_ratio', self.compression_ratio, 1.0, 40.0, low_open=True)
         in_range('cylinder.oscillating_mass', self.oscillating_mass, 0.0, 1000.0, 'kg')
 
     @property
-    def area(self):
+    def area(self) -> float:
         """Piston area (m^2)."""
         return math.pi * self.bore ** 2 / 4
 
     @property
-    def displacement(self):
+    def displacement(self) -> float:
         """Swept volume (m^3)."""
         return self.area * 2 * self.crank_radius
 
-    def stroke(self, alpha):
+    def stroke(self, alpha: float | np.ndarray) -> tuple[float | np.ndarray, float | np.ndarray,
+                                                         float | np.ndarray]:
         """Piston travel from TDC x, and its first and second derivatives by alpha (m)."""
         r, lam = self.crank_radius, self.crank_radius / self.rod_length
         s, c = np.sin(alpha), np.cos(alpha)
@@ -54,7 +59,7 @@ class Cylinder:
         ddx = r * (c + lam * (c * c - s * s) / q + lam ** 3 * (s * c) ** 2 / q ** 3)
         return x, dx, ddx
 
-    def volume(self, alpha):
+    def volume(self, alpha: float | np.ndarray) -> tuple[float | np.ndarray, float | np.ndarray]:
         """Cylinder volume (m^3) and its derivative by alpha."""
         x, dx, _ = self.stroke(alpha)
         clearance = self.displacement / (self.compression_ratio - 1)
@@ -70,13 +75,14 @@ class Wiebe:
     a: float = 5.0
     m: float = 2.0
 
-    def rate(self, alpha):
+    def rate(self, alpha: float | np.ndarray) -> float | np.ndarray:
         """d(burned fraction)/d(alpha) (1/rad)."""
         y = np.clip((np.asarray(alpha) - self.start) / self.duration, 0.0, None)
         return (self.a * (self.m + 1) / self.duration * y ** self.m
                 * np.exp(-self.a * y ** (self.m + 1)))
 
-    def fraction(self, alpha):
+    def fraction(self, alpha: float | np.ndarray) -> float | np.ndarray:
+        """Burned fraction (0 .. 1)."""
         y = np.clip((np.asarray(alpha) - self.start) / self.duration, 0.0, None)
         return 1 - np.exp(-self.a * y ** (self.m + 1))
 
@@ -93,14 +99,17 @@ class SingleZonePressure:
     engine torque is ``load * full_load_torque(speed)`` (``calibrate``). The pressure is linear in
     the intake pressure and the heat released, so it is the sum of two tabulated shapes."""
 
-    def __init__(self, cylinder, wiebe, polytropic=1.33, intake_closing=-150 * math.pi / 180,
-                 exhaust_opening=130 * math.pi / 180, idle_intake=AMBIENT, boost=1.0e5, boost_speed=200.0,
-                 exhaust_ratio=1.0):
+    def __init__(self, cylinder: Cylinder, wiebe: Wiebe, polytropic: float = 1.33,
+                 intake_closing: float = -150 * math.pi / 180,
+                 exhaust_opening: float = 130 * math.pi / 180, idle_intake: float = AMBIENT,
+                 boost: float = 1.0e5, boost_speed: float = 200.0, exhaust_ratio: float = 1.0):
         self.cylinder = cylinder
         self.wiebe = wiebe
         self.polytropic = in_range('pressure.polytropic', polytropic, 1.0, 1.7, low_open=True)
-        self.intake_closing = in_range('pressure.intake_closing', intake_closing, -math.pi, 0.0, 'rad')
-        self.exhaust_opening = in_range('pressure.exhaust_opening', exhaust_opening, 0.0, math.pi, 'rad')
+        self.intake_closing = in_range('pressure.intake_closing', intake_closing, -math.pi, 0.0,
+                                       'rad')
+        self.exhaust_opening = in_range('pressure.exhaust_opening', exhaust_opening, 0.0, math.pi,
+                                        'rad')
         self.idle_intake = positive('pressure.idle_intake', idle_intake, 'Pa')
         self.boost = in_range('pressure.boost', boost, 0.0, 1e7, 'Pa')
         self.boost_speed = positive('pressure.boost_speed', boost_speed, 'rad/s')
@@ -109,7 +118,8 @@ class SingleZonePressure:
         self.motored, self.heat = self._shapes()
         self.heat_per_load = None  # set by calibrate: speed (rad/s) -> J per cycle at full load
 
-    def intake(self, speed, load):
+    def intake(self, speed: float, load: float) -> float:
+        """Intake pressure (Pa) at ``speed`` (rad/s) and ``load``."""
         full = AMBIENT + self.boost * min(1.0, max(speed, 0.0) / self.boost_speed)
         return self.idle_intake + load * (full - self.idle_intake)
 
@@ -119,9 +129,10 @@ class SingleZonePressure:
         c, kappa = self.cylinder, self.polytropic
         closed_from, closed_to = self.intake_closing, self.exhaust_opening
 
-        def rhs(alpha, p):
+        def rhs(alpha: float, p: np.ndarray) -> list[float]:
             v, dv = c.volume(alpha)
-            return [-kappa * p[0] / v * dv + (kappa - 1) / v * self.wiebe.rate(alpha), -kappa * p[1] / v * dv]
+            return [-kappa * p[0] / v * dv + (kappa - 1) / v * self.wiebe.rate(alpha),
+                    -kappa * p[1] / v * dv]
 
         # Both solutions at once: [heat, motored] with initial values [0, 1]; the last
         # evaluation point is the exhaust valve opening, where the blow-down starts.
@@ -130,8 +141,8 @@ class SingleZonePressure:
         closed = (wrapped >= closed_from) & (wrapped < closed_to)
         order = np.argsort(wrapped[closed])
         points = np.append(wrapped[closed][order], closed_to)
-        solution = solve_ivp(rhs, (closed_from, closed_to), [0.0, 1.0], t_eval=points, rtol=1e-10, atol=1e-12,
-                             method='DOP853')
+        solution = solve_ivp(rhs, (closed_from, closed_to), [0.0, 1.0], t_eval=points, rtol=1e-10,
+                             atol=1e-12, method='DOP853')
         heat, motored = np.zeros_like(alpha), np.zeros_like(alpha)
         index = np.flatnonzero(closed)[order]
         heat[index], motored[index] = solution.y[0, :-1], solution.y[1, :-1]
@@ -145,7 +156,8 @@ class SingleZonePressure:
         motored[(alpha > 2 * math.pi) & ~closed] = 1.0
         return motored, heat
 
-    def calibrate(self, torque_of_heat, full_load_torque):
+    def calibrate(self, torque_of_heat: Callable[[float, float, float], float],
+                  full_load_torque: Callable[[float], float]) -> None:
         """Sets the heat released so that the mean torque follows the full-load curve.
         ``torque_of_heat(speed, load, heat)`` is the engine's mean torque, affine in heat.
         Tabulated over speed (every 50 rpm up to 10000 rpm), interpolated in between."""
@@ -154,20 +166,24 @@ class SingleZonePressure:
         self.heat_per_load = lambda speed: float(np.interp(speed, speeds, heats))
 
     @property
-    def shapes(self):
+    def shapes(self) -> tuple[np.ndarray, np.ndarray]:
         """The two tabulated pressure shapes over ``alpha``: p = c1 shape1 + c2 shape2."""
         return self.motored, self.heat
 
-    def coefficients(self, speed, load):
+    def coefficients(self, speed: float, load: float) -> tuple[float, float]:
         """(c1, c2) of the pressure at ``speed`` (rad/s) and ``load``: intake pressure (Pa)
         and heat released per cycle (J)."""
         heat = load * self.heat_per_load(speed) if self.heat_per_load else 0.0
         return self.intake(speed, load), heat
 
-    def pressure(self, alpha, speed, load):
+    def pressure(self, alpha: float | np.ndarray, speed: float,
+                 load: float) -> float | np.ndarray:
+        """Pressure (Pa) at the cylinder angle ``alpha`` (rad), ``speed`` (rad/s) and ``load``."""
         return self.pressure_with_heat(alpha, speed, load, self.coefficients(speed, load)[1])
 
-    def pressure_with_heat(self, alpha, speed, load, heat):
+    def pressure_with_heat(self, alpha: float | np.ndarray, speed: float, load: float,
+                           heat: float) -> float | np.ndarray:
+        """Pressure (Pa) with ``heat`` (J per cycle) released instead of the calibrated heat."""
         shape = self.intake(speed, load) * self.motored + heat * self.heat
         return _periodic_interp(alpha, self.alpha, shape)
 
@@ -187,13 +203,16 @@ class MeasuredPressure:
     above the polytropic compression line is scaled by the load: the compression
     pressure of the trace is kept, the combustion part shrinks."""
 
-    def __init__(self, cylinder, angle, pressure, peak_speed=None, peak_pressure=None, polytropic=1.35):
+    def __init__(self, cylinder: Cylinder, angle: ArrayLike, pressure: ArrayLike,
+                 peak_speed: ArrayLike | None = None, peak_pressure: ArrayLike | None = None,
+                 polytropic: float = 1.35):
         angle = np.asarray(angle, dtype=float)
         pressure = np.asarray(pressure, dtype=float)
         if angle.size < 8 or angle.shape != pressure.shape:
             raise InputError('pressure.trace', 'needs at least 8 (angle, pressure) pairs')
         if np.any(np.diff(angle) <= 0) or angle[-1] - angle[0] > CYCLE + 1e-9:
-            raise InputError('pressure.trace', 'angles must increase within one cycle of 720 degrees')
+            raise InputError('pressure.trace',
+                             'angles must increase within one cycle of 720 degrees')
         if np.any(~np.isfinite(pressure)) or np.any(pressure <= 0):
             raise InputError('pressure.trace', 'pressures must be finite and > 0 (absolute)')
         self.cylinder = cylinder
@@ -219,26 +238,36 @@ class MeasuredPressure:
         else:
             self.peak_speed = self.peak_pressure = None
 
-    def speed_scale(self, speed):
+    def speed_scale(self, speed: float) -> float:
+        """Factor on the trace at ``speed`` (rad/s): peak pressure over the trace's peak."""
         if self.peak_speed is None:
             return 1.0
         return float(np.interp(speed, self.peak_speed, self.peak_pressure)) / self.trace_peak
 
     @property
-    def shapes(self):
+    def shapes(self) -> tuple[np.ndarray, np.ndarray]:
         """The two tabulated pressure shapes over ``alpha``: p = c1 shape1 + c2 shape2."""
         return self.base, self.combustion
 
-    def coefficients(self, speed, load):
+    def coefficients(self, speed: float, load: float) -> tuple[float, float]:
+        """(c1, c2) of the pressure at ``speed`` (rad/s) and ``load``: factors on the
+        compression and on the combustion part of the trace."""
         scale = self.speed_scale(speed)
         return scale, scale * load
 
-    def pressure(self, alpha, speed, load):
+    def pressure(self, alpha: float | np.ndarray, speed: float,
+                 load: float) -> float | np.ndarray:
+        """Pressure (Pa) at the cylinder angle ``alpha`` (rad), ``speed`` (rad/s) and ``load``."""
         c1, c2 = self.coefficients(speed, load)
         return _periodic_interp(alpha, self.alpha, c1 * self.base + c2 * self.combustion)
 
 
-def read_trace(path, angle_unit='deg', pressure_unit='MPa', tdc=0.0):
+# What an engine takes as its cylinder pressure.
+PressureModel = SingleZonePressure | MeasuredPressure
+
+
+def read_trace(path: str | os.PathLike, angle_unit: str = 'deg', pressure_unit: str = 'MPa',
+               tdc: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """(angle in rad from firing TDC, absolute pressure in Pa) from a CSV file of
     ``angle; pressure`` rows (comma or semicolon). ``tdc`` is the firing TDC in the file's
     angle unit."""
@@ -247,16 +276,18 @@ def read_trace(path, angle_unit='deg', pressure_unit='MPa', tdc=0.0):
     if angle_unit not in angle_scale:
         raise InputError('angle_unit', f'{angle_unit!r} is not one of {sorted(angle_scale)}')
     if pressure_unit not in pressure_scale:
-        raise InputError('pressure_unit', f'{pressure_unit!r} is not one of {sorted(pressure_scale)}')
+        raise InputError('pressure_unit',
+                         f'{pressure_unit!r} is not one of {sorted(pressure_scale)}')
     rows = read_pairs(path)
-    angle = np.mod((np.array([a for a, _ in rows]) - finite('tdc', tdc)) * angle_scale[angle_unit], CYCLE)
+    angle = np.mod((np.array([a for a, _ in rows]) - finite('tdc', tdc)) * angle_scale[angle_unit],
+                   CYCLE)
     pressure = np.array([p for _, p in rows]) * pressure_scale[pressure_unit]
     # A trace over a closed cycle names its first angle twice (0 and 720 degrees): keep one.
     angle, first = np.unique(np.round(angle, 12), return_index=True)
     return angle, pressure[first]
 
 
-def read_pairs(path):
+def read_pairs(path: str | os.PathLike) -> list[tuple[float, float]]:
     """Rows of two numbers from a CSV file (',' or ';'); InputError naming the line."""
     try:
         with open(path, encoding='utf-8') as stream:

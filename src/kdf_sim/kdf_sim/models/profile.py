@@ -3,6 +3,7 @@
 A constant operating point is one breakpoint, a ramp two, a step two breakpoints at
 the same time. Before the first and after the last breakpoint the end values hold."""
 import bisect
+from collections.abc import Iterable
 
 from kdf_sim.common.config import check_sections, section
 from kdf_sim.common.units import RPM
@@ -12,30 +13,32 @@ from kdf_sim.common.validation import InputError, finite, in_range
 class Profile:
     """Speed (rad/s) and load (fraction of full load) against time (s)."""
 
-    def __init__(self, time, speed_rpm, load):
+    def __init__(self, time: Iterable[float], speed_rpm: Iterable[float], load: Iterable[float]):
         time, speed_rpm, load = list(time), list(speed_rpm), list(load)
         if not (len(time) == len(speed_rpm) == len(load)) or not time:
+            counts = f'{len(time)}, {len(speed_rpm)}, {len(load)}'
             raise InputError('profile', 'time, speed_rpm and load need the same number of entries '
-                                        f'(at least 1), got {len(time)}, {len(speed_rpm)}, {len(load)}')
+                                        f'(at least 1), got {counts}')
         self.time = [finite(f'profile.time[{i}]', t) for i, t in enumerate(time)]
         for i in range(1, len(self.time)):
             if self.time[i] < self.time[i - 1]:
                 raise InputError(f'profile.time[{i}]', 'must not decrease, '
                                  f'got {self.time[i]:g} s after {self.time[i - 1]:g} s')
-        self.speed = [in_range(f'profile.speed_rpm[{i}]', n, 0.0, 20000.0, 'rpm', low_open=True) * RPM
-                      for i, n in enumerate(speed_rpm)]
+        self.speed = [in_range(f'profile.speed_rpm[{i}]', n, 0.0, 20000.0, 'rpm', low_open=True)
+                      * RPM for i, n in enumerate(speed_rpm)]
         self.load = [in_range(f'profile.load[{i}]', x, 0.0, 1.0) for i, x in enumerate(load)]
 
     @classmethod
-    def constant(cls, speed_rpm, load):
+    def constant(cls, speed_rpm: float, load: float) -> 'Profile':
+        """One operating point held: ``speed_rpm`` (rpm) at ``load``."""
         return cls([0.0], [speed_rpm], [load])
 
     @property
-    def end_time(self):
+    def end_time(self) -> float:
         """Time of the last breakpoint (s)."""
         return self.time[-1]
 
-    def at(self, t):
+    def at(self, t: float) -> tuple[float, float]:
         """(speed in rad/s, load) at time ``t``."""
         return self._interpolate(self.speed, t), self._interpolate(self.load, t)
 
@@ -53,21 +56,24 @@ class Profile:
         return values[i - 1] + w * (values[i] - values[i - 1])
 
 
-def scenario_from_config(config):
+def scenario_from_config(config: dict) -> dict:
     """Sim parameter defaults from a config's ``run:`` section: ``profile: {time: [s],
     speed_rpm: [rpm], load: [0..1]}`` and ``duration`` (s, default: the profile's end)."""
     check_sections(config, {'run'})
     run = section(config, 'run', {'profile', 'duration'}, required=('profile',))
-    profile = section(run, 'profile', {'time', 'speed_rpm', 'load'}, ('time', 'speed_rpm', 'load'), 'run')
+    keys = ('time', 'speed_rpm', 'load')
+    profile = section(run, 'profile', set(keys), keys, 'run')
     try:
-        checked = Profile(*(as_list(f'run.profile.{key}', profile[key]) for key in ('time', 'speed_rpm', 'load')))
+        checked = Profile(*(as_list(f'run.profile.{key}', profile[key]) for key in keys))
     except InputError as error:
         raise error.within('profile', 'run.profile') from None
-    duration = in_range('run.duration', run.get('duration', checked.end_time), 0.0, 1e6, 's', low_open=True)
+    duration = in_range('run.duration', run.get('duration', checked.end_time), 0.0, 1e6, 's',
+                        low_open=True)
     return {'profile.time': checked.time, 'profile.speed_rpm': [w / RPM for w in checked.speed],
             'profile.load': checked.load, 'duration': duration}
 
 
-def as_list(field, value):
+def as_list(field: str, value: object) -> list[float]:
+    """``value`` as a list of finite numbers (a single number as a list of one)."""
     values = value if isinstance(value, list) else [value]
     return [finite(f'{field}[{i}]', v) for i, v in enumerate(values)]

@@ -9,6 +9,7 @@ Here ``C1`` is ``psi'(0)^2``, the constant under the root of eq. 5.
 ``M_c`` is the fluctuating part of the demand: its mean over the period is removed. The demand
 is infeasible when no ``C1`` keeps the radicand positive (the flywheel would have to stop)."""
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,29 +31,30 @@ class Transfer:
     phi: np.ndarray
     demand: np.ndarray
     c1: float
-    psi: np.ndarray
-    dpsi: np.ndarray
-    ddpsi: np.ndarray
+    psi: np.ndarray | None
+    dpsi: np.ndarray | None
+    ddpsi: np.ndarray | None
     min_feasible_speed: float
     min_feasible_inertia: float
 
     @property
-    def psi_minus_phi_pp(self):
+    def psi_minus_phi_pp(self) -> float:
         """Peak-to-peak of psi - phi (rad)."""
         return float(np.ptp(self.psi - self.phi)) if self.feasible else math.nan
 
     @property
-    def relative_acceleration_max(self):
+    def relative_acceleration_max(self) -> float:
         """Largest |psi_ddot - phi_ddot| (rad/s^2); phi_ddot = 0, so |psi''| Omega^2."""
         return float(np.max(np.abs(self.ddpsi)) * self.speed ** 2) if self.feasible else math.nan
 
-    def recomputed_torque(self):
+    def recomputed_torque(self) -> np.ndarray:
         """Eq. 3 applied to the result, psi'' by differentiating psi' numerically: the
         torque the transfer function really demands (N m)."""
         return self.inertia * self.dpsi * np.gradient(self.dpsi, self.phi) * self.speed ** 2
 
 
-def ideal_transfer(torque, inertia, speed, period, points=10001):
+def ideal_transfer(torque: Callable[[np.ndarray], np.ndarray], inertia: float, speed: float,
+                   period: float, points: int = 10001) -> Transfer:
     """Transfer function for the demand ``torque(phi)`` (N m, vectorised in ``phi``) with
     period ``period`` (rad), flywheel ``inertia`` (kg m^2) at crank speed ``speed`` (rad/s),
     on ``points`` angles."""
@@ -65,7 +67,8 @@ def ideal_transfer(torque, inertia, speed, period, points=10001):
     demand = np.asarray(torque(phi), dtype=float)
     probe = phi[:: max(1, points // 16)]
     scale = max(np.max(np.abs(demand)), 1e-300)
-    if np.max(np.abs(np.asarray(torque(probe + period)) - np.asarray(torque(probe)))) > 1e-5 * scale:
+    shift = np.asarray(torque(probe + period)) - np.asarray(torque(probe))
+    if np.max(np.abs(shift)) > 1e-5 * scale:
         raise InputError('period', f'{period:g} rad is not a period of the torque')
     mean = simpson(demand, x=phi) / period
     fluctuating = demand - mean
@@ -76,13 +79,14 @@ def ideal_transfer(torque, inertia, speed, period, points=10001):
     reach = simpson(np.sqrt(np.maximum(work - work.min(), 0.0)), x=phi)
     min_speed = math.sqrt(2.0 / inertia) * reach / period
     min_inertia = 2.0 * reach ** 2 / (speed ** 2 * period ** 2)
-    result = Transfer(feasible=False, period=period, speed=speed, inertia=inertia, mean_removed=mean,
-                      phi=phi, demand=fluctuating, c1=math.nan, psi=None, dpsi=None, ddpsi=None,
-                      min_feasible_speed=min_speed, min_feasible_inertia=min_inertia)
+    result = Transfer(feasible=False, period=period, speed=speed, inertia=inertia,
+                      mean_removed=mean, phi=phi, demand=fluctuating, c1=math.nan, psi=None,
+                      dpsi=None, ddpsi=None, min_feasible_speed=min_speed,
+                      min_feasible_inertia=min_inertia)
     if speed <= min_speed:
         return result
 
-    def closure(c1):
+    def closure(c1: float) -> float:
         return simpson(np.sqrt(np.maximum(c1 + w, 0.0)), x=phi) - period
 
     low = -w.min()

@@ -27,11 +27,12 @@ from numba import njit
 # Parameter vector layout.
 (J_DRIVE, DRIVE_DAMPING, KP, KI, TORQUE_LIMIT, FILTER_HZ, K_COUPLING, D_COUPLING,
  J_CARRIER, I_PLANET, M_PIN, I_FLYWHEEL, M_ROD, I_ROD, ROD_CENTRE, R_PG, ARM, CRANK, ROD, BRANCH,
- ECCENTRICITY, MESH_OFFSET, MESH_K, MESH_D, BACKLASH, CARRIER_DAMPING, CARRIER_FRICTION, SLIP_SPEED,
- FLYWHEEL_DAMPING, REF_SPEED, REF_SLOPE, REF_TIME) = range(32)
+ ECCENTRICITY, MESH_OFFSET, MESH_K, MESH_D, BACKLASH, CARRIER_DAMPING, CARRIER_FRICTION,
+ SLIP_SPEED, FLYWHEEL_DAMPING, REF_SPEED, REF_SLOPE, REF_TIME) = range(32)
 PARAMETERS = 32
 # State layout.
-THETA, PHI, PLANET, W_THETA, W_PHI, W_PLANET, FILTERED, INTEGRAL, TIME, WORK_MOTOR, DISSIPATED = range(11)
+(THETA, PHI, PLANET, W_THETA, W_PHI, W_PLANET, FILTERED, INTEGRAL, TIME, WORK_MOTOR,
+ DISSIPATED) = range(11)
 STATE = 11
 # Outputs of ``measure``.
 (OUT_TORQUE_SENSOR, OUT_ROD_FORCE, OUT_CARRIER_ANGLE, OUT_CARRIER_SPEED, OUT_STAND_ACCELERATION,
@@ -41,12 +42,14 @@ OUTPUTS = 15
 
 
 @njit(cache=True, error_model='numpy', fastmath=True, inline='always')
-def mechanism(p, phi, planet, w_phi, w_planet):
+def mechanism(p: np.ndarray, phi: float, planet: float, w_phi: float,
+              w_planet: float) -> tuple[float, float, float, float, float, float, float, float,
+                                        float, complex, complex]:
     """Mass matrix ``(m11, m12, m22)`` of the mechanism in (phi, vartheta), its velocity-product
     forces ``(f1, f2)`` (to be added to the applied forces), the flywheel's partials
     ``psi_phi, psi_planet``, the velocity-product part of its acceleration ``psi_b``, its speed,
     and the pin and flywheel pin positions ``C``, ``D`` (complex, m)."""
-    k, e, a, l = p[ARM], p[ECCENTRICITY], p[CRANK], p[ROD]
+    k, e, a, rod = p[ARM], p[ECCENTRICITY], p[CRANK], p[ROD]
     e1 = complex(math.cos(phi), math.sin(phi))
     e2 = complex(math.cos(planet), math.sin(planet))
     c = k * e1 + e * e2
@@ -62,7 +65,7 @@ def mechanism(p, phi, planet, w_phi, w_planet):
     inv_c = c.conjugate() * inv_rho2
     # Flywheel angle psi = arg C + s arccos(u(rho)), u = (a^2 + rho^2 - l^2) / (2 a rho).
     inv_2a = 0.5 / a
-    spread = a * a - l * l
+    spread = a * a - rod * rod
     u = (spread + rho2) * inv_2a * inv_rho
     root = math.sqrt(max(1.0 - u * u, 1e-300))
     inv_root = 1.0 / root
@@ -79,7 +82,8 @@ def mechanism(p, phi, planet, w_phi, w_planet):
     w_psi = psi_phi * w_phi + psi_planet * w_planet
     rho_dot = rho * z_dot.real
     zb = c_b * inv_c - z_dot * z_dot
-    psi_b = zb.imag + s * (ddalpha * rho_dot * rho_dot + dalpha * (rho_dot * z_dot.real + rho * zb.real))
+    psi_b = zb.imag + s * (ddalpha * rho_dot * rho_dot
+                           + dalpha * (rho_dot * z_dot.real + rho * zb.real))
     d = (a * inv_rho) * c * complex(u, s * root)
     d_phi = 1j * psi_phi * d
     d_planet = 1j * psi_planet * d
@@ -100,21 +104,21 @@ def mechanism(p, phi, planet, w_phi, w_planet):
     g_planet = c_planet + g * r_planet
     g_b = c_b + g * r_b
     m_pin, fly, m_rod, i_rod = p[M_PIN], p[I_FLYWHEEL], p[M_ROD], p[I_ROD]
-    m11 = (p[J_CARRIER] + m_pin * k * k + fly * psi_phi ** 2 + m_rod * (g_phi.real ** 2 + g_phi.imag ** 2)
-           + i_rod * th_phi ** 2)
-    m22 = (p[I_PLANET] + m_pin * e * e + fly * psi_planet ** 2 + m_rod * (g_planet.real ** 2 + g_planet.imag ** 2)
-           + i_rod * th_planet ** 2)
+    m11 = (p[J_CARRIER] + m_pin * k * k + fly * psi_phi ** 2
+           + m_rod * (g_phi.real ** 2 + g_phi.imag ** 2) + i_rod * th_phi ** 2)
+    m22 = (p[I_PLANET] + m_pin * e * e + fly * psi_planet ** 2
+           + m_rod * (g_planet.real ** 2 + g_planet.imag ** 2) + i_rod * th_planet ** 2)
     m12 = (m_pin * (c_phi.conjugate() * c_planet).real + fly * psi_phi * psi_planet
            + m_rod * (g_phi.conjugate() * g_planet).real + i_rod * th_phi * th_planet)
-    f1 = -(m_pin * (c_phi.conjugate() * c_b).real + fly * psi_phi * psi_b + m_rod * (g_phi.conjugate() * g_b).real
-           + i_rod * th_phi * th_b)
+    f1 = -(m_pin * (c_phi.conjugate() * c_b).real + fly * psi_phi * psi_b
+           + m_rod * (g_phi.conjugate() * g_b).real + i_rod * th_phi * th_b)
     f2 = -(m_pin * (c_planet.conjugate() * c_b).real + fly * psi_planet * psi_b
            + m_rod * (g_planet.conjugate() * g_b).real + i_rod * th_planet * th_b)
     return m11, m12, m22, f1, f2, psi_phi, psi_planet, psi_b, w_psi, c, d
 
 
 @njit(cache=True, error_model='numpy', fastmath=True, inline='always')
-def mesh_force(p, delta, rate):
+def mesh_force(p: np.ndarray, delta: float, rate: float) -> tuple[float, float]:
     """(force N, its dissipative part N) of the tooth contact at deflection ``delta`` (m)."""
     half = 0.5 * p[BACKLASH]
     if delta > half:
@@ -135,8 +139,9 @@ def mesh_force(p, delta, rate):
 
 
 @njit(cache=True, error_model='numpy', fastmath=True, inline='always')
-def motor_torque(p, y):
-    """(motor torque N m, unsaturated demand N m, speed error rad/s) of the PI on the filtered speed."""
+def motor_torque(p: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
+    """(motor torque N m, unsaturated demand N m, speed error rad/s) of the PI on the filtered
+    speed."""
     reference = p[REF_SPEED] + p[REF_SLOPE] * (y[TIME] - p[REF_TIME])
     error = reference - y[FILTERED]
     demand = p[KP] * error + y[INTEGRAL]
@@ -145,7 +150,9 @@ def motor_torque(p, y):
 
 
 @njit(cache=True, error_model='numpy', fastmath=True, inline='always')
-def derivatives(p, y, out):
+def derivatives(p: np.ndarray, y: np.ndarray,
+                out: np.ndarray) -> tuple[float, float, float, float, float, float, complex,
+                                          complex, float]:
     """Time derivative of the state ``y`` into ``out``; returns what ``measure`` needs besides:
     (phiddot, varthetaddot, psi_phi, psi_planet, psi_b, psidot, C, D, mesh force)."""
     torque, demand, error = motor_torque(p, y)
@@ -162,7 +169,8 @@ def derivatives(p, y, out):
     delta_rate = p[R_PG] * y[W_PLANET] - p[ARM] * y[W_PHI]
     force, mesh_loss = mesh_force(p, delta, delta_rate)
     # Coulomb drag regularised over SLIP_SPEED (an algebraic sigmoid: cheaper than tanh).
-    friction = p[CARRIER_FRICTION] * y[W_PHI] / math.sqrt(y[W_PHI] * y[W_PHI] + p[SLIP_SPEED] * p[SLIP_SPEED])
+    friction = p[CARRIER_FRICTION] * y[W_PHI] / math.sqrt(y[W_PHI] * y[W_PHI]
+                                                          + p[SLIP_SPEED] * p[SLIP_SPEED])
     carrier_drag = p[CARRIER_DAMPING] * y[W_PHI] + friction
     # The flywheel's bearing sits on the carrier hub: damping of psi - phi.
     slip = w_psi - y[W_PHI]
@@ -186,8 +194,10 @@ def derivatives(p, y, out):
 
 
 @njit(cache=True, error_model='numpy', fastmath=True, inline='always')
-def rk4_step(p, y, h, out, k1, k2, k3, k4, z):
-    """One RK4 step of ``h`` from ``y`` into ``out``."""
+def rk4_step(p: np.ndarray, y: np.ndarray, h: float, out: np.ndarray, k1: np.ndarray,
+             k2: np.ndarray, k3: np.ndarray, k4: np.ndarray, z: np.ndarray) -> None:
+    """One RK4 step of ``h`` seconds from ``y`` into ``out``; ``k1`` .. ``k4`` and ``z`` are
+    scratch arrays of the state's length."""
     n = y.shape[0]
     derivatives(p, y, k1)
     for i in range(n):
@@ -204,7 +214,7 @@ def rk4_step(p, y, h, out, k1, k2, k3, k4, z):
 
 
 @njit(cache=True, error_model='numpy', fastmath=True)
-def integrate(p, y, h, steps):
+def integrate(p: np.ndarray, y: np.ndarray, h: float, steps: int) -> None:
     """Advances ``y`` in place by ``steps`` RK4 steps of ``h`` seconds."""
     n = y.shape[0]
     k1 = np.empty(n)
@@ -220,7 +230,7 @@ def integrate(p, y, h, steps):
 
 
 @njit(cache=True, error_model='numpy', fastmath=True)
-def measure(p, y, out):
+def measure(p: np.ndarray, y: np.ndarray, out: np.ndarray) -> None:
     """The rig's signals at state ``y`` into ``out`` (layout OUT_*): the torque-sensor torque
     (the coupling's), the axial rod force (tension positive, from the flywheel's balance with
     the rod's transverse load neglected), carrier angle and speed, the stand flywheel's
@@ -233,7 +243,8 @@ def measure(p, y, out):
     lever = (d.conjugate() * unit).imag
     bearing = p[FLYWHEEL_DAMPING] * (w_psi - y[W_PHI])
     torque, _, _ = motor_torque(p, y)
-    out[OUT_TORQUE_SENSOR] = p[K_COUPLING] * (y[THETA] - y[PHI]) + p[D_COUPLING] * (y[W_THETA] - y[W_PHI])
+    out[OUT_TORQUE_SENSOR] = (p[K_COUPLING] * (y[THETA] - y[PHI])
+                              + p[D_COUPLING] * (y[W_THETA] - y[W_PHI]))
     out[OUT_ROD_FORCE] = -(p[I_FLYWHEEL] * psi_acc + bearing) / lever
     out[OUT_CARRIER_ANGLE] = y[PHI]
     out[OUT_CARRIER_SPEED] = y[W_PHI]
@@ -251,7 +262,8 @@ def measure(p, y, out):
 
 
 @njit(cache=True, error_model='numpy', fastmath=True)
-def record(p, y, h, every, samples, out):
+def record(p: np.ndarray, y: np.ndarray, h: float, every: int, samples: int,
+           out: np.ndarray) -> None:
     """``samples`` rows of ``measure`` into ``out``, one every ``every`` RK4 steps (the first
     after the first ``every`` steps); advances ``y``."""
     row = np.empty(OUTPUTS)
@@ -263,7 +275,7 @@ def record(p, y, h, every, samples, out):
 
 
 @njit(cache=True, error_model='numpy', fastmath=True)
-def kinetic_and_potential(p, y):
+def kinetic_and_potential(p: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     """(kinetic J, potential J) energy of the state: for the energy balance."""
     m11, m12, m22, f1, f2, psi_phi, psi_planet, psi_b, w_psi, c, d = mechanism(
         p, y[PHI], y[PLANET], y[W_PHI], y[W_PLANET])

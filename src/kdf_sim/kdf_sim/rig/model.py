@@ -2,11 +2,12 @@
 flywheel (``J_Drive``) under a PI speed controller with a low-pass filter in the speed
 feedback, an elastic and damped coupling (safety clutch and torque sensor) to the planet
 carrier, and the mechanism with backlash in the tooth engagement of planet and center gear
-(the planet has its own degree of freedom). The equations are in ``rig_core``.
+(the planet has its own degree of freedom). The equations are in ``kdf_sim.rig.core``.
 
 Signals as measured on the rig: torque-sensor torque, rod force, carrier angle, stand
 flywheel acceleration (and, for completeness, the other states)."""
 import bisect
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
@@ -14,7 +15,7 @@ import numpy as np
 from kdf_sim.common.units import RPM
 from kdf_sim.common.validation import InputError, finite, in_range, positive
 from kdf_sim.models.designs import I3_DESIGN, Design
-from kdf_sim.rig import core as core
+from kdf_sim.rig import core
 
 # Mechanism of the rig: the 3-cylinder design (planet ratio 1.5, tuned to the 1.5th order)
 # with eccentricity travel to 6 mm (the paper validates at 4 mm).
@@ -25,7 +26,8 @@ BOUNDS = {
     'coupling_stiffness': (1e3, 1e6), 'coupling_damping': (0.0, 200.0), 'backlash': (0.0, 1e-3),
     'mesh_stiffness': (1e6, 1e9), 'mesh_damping': (0.0, 1e4), 'carrier_friction': (0.0, 50.0),
     'carrier_damping': (0.0, 1.0), 'flywheel_damping': (0.0, 5.0), 'filter_cutoff': (0.1, 200.0),
-    'speed_kp': (0.0, 1e4), 'speed_ki': (0.0, 1e5), 'drive_inertia': (0.1, 100.0), 'carrier_inertia': (1e-4, 1.0),
+    'speed_kp': (0.0, 1e4), 'speed_ki': (0.0, 1e5), 'drive_inertia': (0.1, 100.0),
+    'carrier_inertia': (1e-4, 1.0),
 }
 
 
@@ -40,10 +42,12 @@ class RigParameters:
     speed_ki: float = 80.0              # N m/rad
     torque_limit: float = 400.0         # N m: motor (converter) limit
     filter_cutoff: float = 10.0         # Hz: first-order low-pass in the speed feedback
-    coupling_stiffness: float = 1.37e4  # N m/rad: safety clutch and torque sensor in series (first mode 55 Hz)
+    # Safety clutch and torque sensor in series (first mode 55 Hz).
+    coupling_stiffness: float = 1.37e4  # N m/rad
     coupling_damping: float = 2.0       # N m s/rad
     carrier_inertia: float = 0.03       # kg m^2: carrier hub, flange of the torque sensor
-    mesh_stiffness: float = 2.0e7       # N/m along the pitch line, planet bearing compliance included
+    # Along the pitch line, the planet bearing's compliance included.
+    mesh_stiffness: float = 2.0e7       # N/m
     mesh_damping: float = 150.0         # N s/m
     backlash: float = 8.0e-5            # m: total play along the pitch line
     carrier_damping: float = 0.005      # N m s/rad: carrier bearings and seals, to ground
@@ -64,21 +68,23 @@ class RigParameters:
                 in_range(f'rig.{f.name}', value, low, high)
             elif f.name == 'eccentricity':
                 in_range('rig.eccentricity', value, 0.0, self.design.eccentricity_max, 'm')
+            elif f.name == 'drive_damping':
+                in_range('rig.drive_damping', value, 0.0, 100.0)
             else:
-                positive(f'rig.{f.name}', value) if f.name != 'drive_damping' else in_range(
-                    'rig.drive_damping', value, 0.0, 100.0)
+                positive(f'rig.{f.name}', value)
         finite('rig.phase', self.phase)
 
-    def with_values(self, **values):
+    def with_values(self, **values: float | Design) -> 'RigParameters':
         """A copy with some fields changed (names as the fields); InputError for others."""
         unknown = set(values) - {f.name for f in fields(self)}
         if unknown:
-            raise InputError(f'rig.{sorted(unknown)[0]}', 'is not a rig parameter (allowed: '
-                                                          f'{", ".join(f.name for f in fields(self))})')
+            allowed = ', '.join(f.name for f in fields(self))
+            raise InputError(f'rig.{sorted(unknown)[0]}',
+                             f'is not a rig parameter (allowed: {allowed})')
         return replace(self, **values)
 
-    def vector(self):
-        """The parameter vector of ``rig_core``."""
+    def vector(self) -> np.ndarray:
+        """The parameter vector of ``kdf_sim.rig.core`` (set-point entries 0)."""
         g, m = self.design.geometry, self.design.masses
         p = np.zeros(core.PARAMETERS)
         p[core.J_DRIVE] = self.drive_inertia
@@ -87,7 +93,8 @@ class RigParameters:
         p[core.TORQUE_LIMIT] = self.torque_limit
         p[core.FILTER_HZ] = self.filter_cutoff
         p[core.K_COUPLING], p[core.D_COUPLING] = self.coupling_stiffness, self.coupling_damping
-        p[core.J_CARRIER] = self.carrier_inertia + m.counterweight_inertia + m.planet_mass * g.carrier ** 2
+        p[core.J_CARRIER] = (self.carrier_inertia + m.counterweight_inertia
+                             + m.planet_mass * g.carrier ** 2)
         p[core.I_PLANET] = m.planet_inertia
         p[core.M_PIN], p[core.I_FLYWHEEL] = m.pin_mass, m.flywheel
         p[core.M_ROD], p[core.I_ROD], p[core.ROD_CENTRE] = m.rod_mass, m.rod_inertia, m.rod_centre
@@ -95,18 +102,21 @@ class RigParameters:
         p[core.CRANK], p[core.ROD], p[core.BRANCH] = g.crank_radius, g.rod_length, g.branch
         p[core.ECCENTRICITY] = self.eccentricity
         p[core.MESH_OFFSET] = g.r_cg * self.phase
-        p[core.MESH_K], p[core.MESH_D], p[core.BACKLASH] = self.mesh_stiffness, self.mesh_damping, self.backlash
-        p[core.CARRIER_DAMPING], p[core.CARRIER_FRICTION] = self.carrier_damping, self.carrier_friction
+        p[core.MESH_K], p[core.MESH_D] = self.mesh_stiffness, self.mesh_damping
+        p[core.BACKLASH] = self.backlash
+        p[core.CARRIER_DAMPING] = self.carrier_damping
+        p[core.CARRIER_FRICTION] = self.carrier_friction
         p[core.SLIP_SPEED] = self.slip_speed
         p[core.FLYWHEEL_DAMPING] = self.flywheel_damping
         return p
 
-    def start_state(self, speed):
+    def start_state(self, speed: float) -> np.ndarray:
         """State turning rigidly at ``speed`` (rad/s), carrier at angle 0, mesh in the middle of
         its play, the coupling twisted by the mean drag and the controller carrying it."""
         g = self.design.geometry
         drag = self.drive_damping * speed
-        carrier_drag = self.carrier_damping * speed + self.carrier_friction * speed / np.hypot(speed, self.slip_speed)
+        carrier_drag = (self.carrier_damping * speed
+                        + self.carrier_friction * speed / np.hypot(speed, self.slip_speed))
         y = np.zeros(core.STATE)
         y[core.PHI] = 0.0
         y[core.THETA] = carrier_drag / self.coupling_stiffness
@@ -120,10 +130,11 @@ class RigParameters:
 
 DEFAULT_RIG = RigParameters()
 
-SIGNALS = ('torque_sensor', 'rod_force', 'carrier_angle', 'carrier_speed', 'stand_acceleration', 'stand_angle',
-           'stand_speed', 'flywheel_angle', 'flywheel_speed', 'motor_torque', 'mesh_deflection', 'planet_angle',
-           'speed_setpoint', 'mesh_force', 'planet_speed')
-# Sensor noise (one standard deviation) with noise on: torque sensor, rod force, stand acceleration.
+SIGNALS = ('torque_sensor', 'rod_force', 'carrier_angle', 'carrier_speed', 'stand_acceleration',
+           'stand_angle', 'stand_speed', 'flywheel_angle', 'flywheel_speed', 'motor_torque',
+           'mesh_deflection', 'planet_angle', 'speed_setpoint', 'mesh_force', 'planet_speed')
+# Sensor noise (one standard deviation) with noise on: torque sensor (N m), rod force (N),
+# stand acceleration (rad/s^2).
 NOISE = {'torque_sensor': 0.3, 'rod_force': 15.0, 'stand_acceleration': 0.2}
 
 STEP = 5.0e-5  # s: resolves the tooth contact (its mode near 850 Hz); README: convergence
@@ -133,35 +144,41 @@ STEP = 5.0e-5  # s: resolves the tooth contact (its mode near 850 Hz); README: c
 class SpeedSchedule:
     """Speed set-point (rad/s) piecewise linear in time (s): ``time`` and ``speed_rpm``
     breakpoints; before the first and after the last the end values hold."""
-    time: list
-    speed_rpm: list
+    time: list[float]
+    speed_rpm: list[float]
 
     def __post_init__(self):
         if len(self.time) != len(self.speed_rpm) or not self.time:
-            raise InputError('schedule', 'time and speed_rpm need the same number of entries (at least 1)')
+            raise InputError('schedule',
+                             'time and speed_rpm need the same number of entries (at least 1)')
         for i, t in enumerate(self.time):
             finite(f'schedule.time[{i}]', t)
             if i and t < self.time[i - 1]:
-                raise InputError(f'schedule.time[{i}]', f'must not decrease, got {t:g} s after {self.time[i - 1]:g}')
+                raise InputError(f'schedule.time[{i}]',
+                                 f'must not decrease, got {t:g} s after {self.time[i - 1]:g}')
         for i, n in enumerate(self.speed_rpm):
             in_range(f'schedule.speed_rpm[{i}]', n, 30.0, 6000.0, 'rpm')
 
     @classmethod
-    def ramp(cls, start_rpm, stop_rpm, duration, hold=0.0):
+    def ramp(cls, start_rpm: float, stop_rpm: float, duration: float,
+             hold: float = 0.0) -> 'SpeedSchedule':
         """``hold`` s at ``start_rpm``, then a linear ramp to ``stop_rpm`` over ``duration`` s."""
         return cls([0.0, hold, hold + duration], [start_rpm, start_rpm, stop_rpm])
 
-    def speed(self, t):
+    def speed(self, t: float) -> float:
+        """Set-point (rad/s) at time ``t`` (s)."""
         return float(np.interp(t, self.time, self.speed_rpm)) * RPM
 
-    def slope(self, t):
+    def slope(self, t: float) -> float:
         """d speed / dt (rad/s^2) of the segment that holds ``t`` (0 outside)."""
         i = bisect.bisect_right(self.time, t)
         if i == 0 or i >= len(self.time) or self.time[i] == self.time[i - 1]:
             return 0.0
-        return (self.speed_rpm[i] - self.speed_rpm[i - 1]) * RPM / (self.time[i] - self.time[i - 1])
+        rise = (self.speed_rpm[i] - self.speed_rpm[i - 1]) * RPM
+        return rise / (self.time[i] - self.time[i - 1])
 
-    def breaks(self):
+    def breaks(self) -> list[float]:
+        """The breakpoint times (s), each once, in order."""
         return sorted(set(self.time))
 
 
@@ -171,7 +188,8 @@ class RigRun:
     start transient: the play closing, the controller finding its torque) are run first and
     not returned; sample times count from the end of the settling."""
 
-    def __init__(self, rig, schedule, sample_rate=10_000.0, step=STEP, settle=1.0):
+    def __init__(self, rig: RigParameters, schedule: SpeedSchedule, sample_rate: float = 10_000.0,
+                 step: float = STEP, settle: float = 1.0):
         self.rig = rig
         self.schedule = schedule
         self.sample_rate = in_range('sample_rate', sample_rate, 10.0, 1e6, 'Hz')
@@ -184,11 +202,14 @@ class RigRun:
         self.sample = 0
         settle = in_range('settle', settle, 0.0, 1e3, 's')
         # The settling runs at the schedule's first set-point; sample times start after it.
-        self.p[core.REF_SPEED], self.p[core.REF_SLOPE], self.p[core.REF_TIME] = schedule.speed(0.0), 0.0, 0.0
+        self.p[core.REF_SPEED] = schedule.speed(0.0)
+        self.p[core.REF_SLOPE], self.p[core.REF_TIME] = 0.0, 0.0
         core.integrate(self.p, self.y, self.step, int(round(settle / self.step)))
         self.y[core.TIME] = 0.0
 
-    def advance(self, samples):
+    def advance(self, samples: int) -> dict[str, np.ndarray]:
+        """The signals (SI) of the next ``samples`` sample periods, by name, ``time`` (s)
+        first."""
         rows = np.empty((samples, core.OUTPUTS))
         done = 0
         while done < samples:
@@ -197,7 +218,8 @@ class RigRun:
             i = int(np.searchsorted(self.breaks, t0 + 1e-12, side='right'))
             span = samples - done
             if i < self.breaks.size:
-                span = max(1, min(span, int(np.ceil((self.breaks[i] - t0) * self.sample_rate - 1e-9))))
+                left = int(np.ceil((self.breaks[i] - t0) * self.sample_rate - 1e-9))
+                span = max(1, min(span, left))
             self.p[core.REF_SPEED] = self.schedule.speed(t0)
             self.p[core.REF_SLOPE] = self.schedule.slope(t0)
             self.p[core.REF_TIME] = t0
@@ -209,12 +231,15 @@ class RigRun:
         return signals
 
 
-def simulate(rig, schedule, duration, sample_rate=10_000.0, step=STEP, settle=1.0, noise=False, seed=0,
-             progress=None):
+def simulate(rig: RigParameters, schedule: SpeedSchedule, duration: float,
+             sample_rate: float = 10_000.0, step: float = STEP, settle: float = 1.0,
+             noise: bool = False, seed: int = 0,
+             progress: Callable[[float, float], None] | None = None) -> dict[str, np.ndarray]:
     """The signals of a whole run of ``duration`` s (after ``settle``), with sensor noise
     (``NOISE``) if asked; ``progress(done s, total s)``."""
     run = RigRun(rig, schedule, sample_rate, step, settle)
-    total = int(round(in_range('duration', duration, 0.0, 1e5, 's', low_open=True) * run.sample_rate))
+    seconds = in_range('duration', duration, 0.0, 1e5, 's', low_open=True)
+    total = int(round(seconds * run.sample_rate))
     parts = []
     chunk = max(1, int(run.sample_rate // 10))
     while run.sample < total:
@@ -227,7 +252,8 @@ def simulate(rig, schedule, duration, sample_rate=10_000.0, step=STEP, settle=1.
     return signals
 
 
-def add_noise(signals, rng):
+def add_noise(signals: dict[str, np.ndarray], rng: np.random.Generator) -> None:
+    """Adds the sensor noise of ``NOISE`` (normal, drawn from ``rng``) to ``signals``."""
     for name, sd in NOISE.items():
         signals[name] = signals[name] + rng.normal(0.0, sd, signals[name].shape)
 
@@ -242,11 +268,11 @@ class RigModes:
     shapes: np.ndarray
 
 
-LINEAR_STATES = (core.THETA, core.PHI, core.PLANET, core.W_THETA, core.W_PHI, core.W_PLANET, core.FILTERED,
-                 core.INTEGRAL)
+LINEAR_STATES = (core.THETA, core.PHI, core.PLANET, core.W_THETA, core.W_PHI, core.W_PLANET,
+                 core.FILTERED, core.INTEGRAL)
 
 
-def rig_modes(rig, speed_rpm, configurations=12):
+def rig_modes(rig: RigParameters, speed_rpm: float, configurations: int = 12) -> RigModes:
     """Modes of the rig linearised about steady rotation at ``speed_rpm`` with the tooth contact
     closed on one flank (a loaded mesh: its contact stiffness acts), including the speed
     controller and its filter. The mechanism's inertia depends on its angle: the mass matrix
@@ -268,7 +294,8 @@ def rig_modes(rig, speed_rpm, configurations=12):
         # On the driving flank, 1 um into the contact.
         y[core.PLANET] = (y[core.PHI] * (1 + g.ratio) - g.ratio * rig.phase
                           + (0.5 * rig.backlash + 1e-6) / g.r_pg)
-        m11, m12, m22 = core.mechanism(p, y[core.PHI], y[core.PLANET], y[core.W_PHI], y[core.W_PLANET])[:3]
+        m11, m12, m22 = core.mechanism(p, y[core.PHI], y[core.PLANET], y[core.W_PHI],
+                                       y[core.W_PLANET])[:3]
         local = np.array([[rig.drive_inertia, 0.0, 0.0], [0.0, m11, m12], [0.0, m12, m22]])
         mass += local
         for col, state in enumerate(states):

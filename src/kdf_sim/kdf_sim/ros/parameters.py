@@ -23,20 +23,22 @@ def use_sim_time(node):
     node.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
 
 
-def spec_descriptor(spec: ParameterSpec) -> ParameterDescriptor:
+def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
     """The ParameterDescriptor of a spec: its type, read-only flag and closed range."""
     d = ParameterDescriptor(description=spec.description, read_only=spec.read_only)
     if isinstance(spec.default, list):
         strings = bool(spec.default) and isinstance(spec.default[0], str)
-        d.type = ParameterType.PARAMETER_STRING_ARRAY if strings else ParameterType.PARAMETER_DOUBLE_ARRAY
+        d.type = (ParameterType.PARAMETER_STRING_ARRAY if strings
+                  else ParameterType.PARAMETER_DOUBLE_ARRAY)
     if spec.low is not None or spec.high is not None:
         if isinstance(spec.default, int) and not isinstance(spec.default, bool):
-            d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+            d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high),
+                                            step=1)]
         else:
             low = -math.inf if spec.low is None else spec.low
             high = math.inf if spec.high is None else spec.high
-            d.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high),
-                                                         step=0.0)]
+            d.floating_point_range = [
+                FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
     return d
 
 
@@ -44,7 +46,7 @@ def declare(node, specs, defaults=None):
     """Declares every spec on ``node`` (with ``defaults``, by name, in place of the specs'
     own; values given on the command line or in a parameter file still win) and returns
     {name: value}."""
-    return {spec.name: node.declare_parameter(spec.name, spec.default, spec_descriptor(spec)).value
+    return {spec.name: node.declare_parameter(spec.name, spec.default, descriptor(spec)).value
             for spec in defaults_applied(specs, defaults)}
 
 
@@ -70,21 +72,6 @@ def watch(node, values, validate=None, apply=None):
     node.add_post_set_parameters_callback(after_set)
 
 
-DOUBLE_ARRAY = ParameterType.PARAMETER_DOUBLE_ARRAY
-
-
-def descriptor(description, low=None, high=None, read_only=False, kind=None):
-    """ParameterDescriptor with an optional closed range [low, high]."""
-    d = ParameterDescriptor(description=description, read_only=read_only)
-    if kind is not None:
-        d.type = kind
-    if low is not None or high is not None:
-        low = -math.inf if low is None else low
-        high = math.inf if high is None else high
-        d.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
-    return d
-
-
 def check_overrides(nodes):
     """InputError for a parameter given on the command line or in a parameter file that no
     node of the process declares: ROS would ignore it silently, and a typo (``real_time_factr``)
@@ -95,4 +82,5 @@ def check_overrides(nodes):
         for name in sorted(set(node._parameter_overrides) - declared):
             close = difflib.get_close_matches(name, sorted(node._parameters), n=1)
             hint = f'; did you mean {close[0]}?' if close else ''
-            raise InputError(f'{node.get_name()}:{name}', f'is not a parameter of {node.get_name()}{hint}')
+            raise InputError(f'{node.get_name()}:{name}',
+                             f'is not a parameter of {node.get_name()}{hint}')

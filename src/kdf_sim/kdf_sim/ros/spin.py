@@ -108,7 +108,8 @@ def spin(nodes_factory, args=None, done=None, tick=None, finish=None):
 
 def run_node(node_class, args):
     """Spins one node until it finishes (a sim with a duration) or is stopped; exit code."""
-    code, _ = spin(lambda: [node_class()], args, done=lambda nodes: getattr(nodes[0], 'finished', False))
+    code, _ = spin(lambda: [node_class()], args,
+                   done=lambda nodes: getattr(nodes[0], 'finished', False))
     return code
 
 

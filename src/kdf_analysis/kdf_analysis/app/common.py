@@ -1,0 +1,119 @@
+"""What several commands share: the parser with one-line errors, the printing of a result,
+and the inputs read from configuration sections and files (the demanded torque, a design, rig
+parameters, a rig recording). Only the standard library and ``kdf_sim.common`` are imported
+when the parser is built; the models when a command runs, so that every command starts fast."""
+import argparse
+import json
+from collections.abc import Callable
+from dataclasses import fields
+from typing import TYPE_CHECKING, NoReturn
+
+from kdf_sim.common.config import load_config, section
+from kdf_sim.common.progress import Progress
+from kdf_sim.common.units import CYCLE, RPM
+from kdf_sim.common.validation import InputError, in_range
+
+if TYPE_CHECKING:
+    from kdf_analysis.rig.fit import Recording
+    from kdf_sim.models.designs import Design
+    from kdf_sim.rig.model import RigParameters
+
+
+class UsageError(Exception):
+    """A command line that does not parse: the message is the one line to print."""
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse that reports usage errors in one line with exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(f'{self.prog}: {message}')
+
+
+def emit(result: dict, as_json: bool) -> None:
+    """Prints ``result`` as one JSON object, or as lines of key and value (a mapping in one
+    line of key=value pairs, floats to 7 significant digits)."""
+    if as_json:
+        print(json.dumps(result))
+        return
+    for key, value in result.items():
+        if isinstance(value, dict):
+            value = ', '.join(f'{k}={v:.6g}' if isinstance(v, float) else f'{k}={v}'
+                              for k, v in value.items()) or '-'
+        elif isinstance(value, float):
+            value = f'{value:.7g}'
+        print(f'{key:36} {value}')
+
+
+def demand_source(spec: dict, where: str) -> tuple[Callable, float, float, str]:
+    """The demanded torque of a config section: ``torque`` (harmonics) or ``engine`` with
+    ``load``, at ``speed_rpm``. Returns (torque(phi) -> N m, its period in rad, speed rad/s,
+    description)."""
+    from kdf_sim.models.engine import HarmonicTorque
+    from kdf_sim.models.engines import builtin_engine
+    speed_rpm = in_range(f'{where}.speed_rpm', spec['speed_rpm'], 0.0, 20000.0, 'rpm',
+                         low_open=True)
+    speed = speed_rpm * RPM
+    if ('torque' in spec) == ('engine' in spec):
+        raise InputError(where, 'give either torque (harmonics) or engine (with load), '
+                                'not both or neither')
+    if 'torque' in spec:
+        if 'load' in spec:
+            raise InputError(f'{where}.load', 'applies to an engine, not to torque harmonics')
+        harmonics = HarmonicTorque.from_config(spec['torque'], f'{where}.torque')
+        return harmonics.torque, harmonics.period, speed, 'harmonics'
+    try:
+        engine = builtin_engine(spec['engine'])
+    except InputError as error:
+        raise error.within('engine', f'{where}.engine') from None
+    load = in_range(f'{where}.load', spec.get('load', 1.0), 0.0, 1.0)
+    return ((lambda phi: engine.torque(phi, speed, load)), CYCLE / engine.cylinders, speed,
+            engine.name)
+
+
+def design_from(spec: dict, where: str, default: str) -> 'Design':
+    """A built-in design (``design``: its engine name) with ``overrides`` of its parameters."""
+    from kdf_sim.models.designs import builtin_design
+    name = spec.get('design', default)
+    try:
+        design = builtin_design(name)
+    except InputError as error:
+        raise error.within('engine', f'{where}.design') from None
+    overrides = spec.get('overrides', {})
+    if not isinstance(overrides, dict):
+        raise InputError(f'{where}.overrides', 'must be a mapping of parameter: value')
+    try:
+        return design.with_parameters(**overrides)
+    except InputError as error:
+        raise error.within('', f'{where}.overrides') from None
+    except TypeError:
+        raise InputError(f'{where}.overrides', 'values must be numbers') from None
+
+
+def rig_fields() -> list[str]:
+    """The names of the rig's numeric parameters (those of a parameter file's ``rig:``)."""
+    from kdf_sim.rig.model import RigParameters
+    return [f.name for f in fields(RigParameters) if f.name != 'design']
+
+
+def load_rig(path: str | None) -> 'RigParameters':
+    """The rig of a parameter file's ``rig:`` section (the defaults for fields it leaves out)."""
+    from kdf_sim.rig.model import DEFAULT_RIG
+    if not path:
+        return DEFAULT_RIG
+    values = section(load_config(path), 'rig', set(rig_fields()))
+    for key, value in values.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise InputError(f'rig.{key}', f'must be a number, got {value!r}')
+    return DEFAULT_RIG.with_values(**{k: float(v) for k, v in values.items()})
+
+
+def read_recording(args: argparse.Namespace, label: str) -> 'Recording':
+    """The rig recording of ``args.bag`` (a bag with /rig/measurements), with progress as
+    ``label`` unless ``--no-progress``."""
+    from kdf_analysis.rig import fit as rig_fit
+    from kdf_analysis.rig.recording import read_rig_bag
+    reading = Progress(f'{label}: reading', 1, 'messages', enabled=not args.no_progress)
+    rec = rig_fit.recording(read_rig_bag(args.bag, reading.update))
+    reading.close()
+    return rec

@@ -1,0 +1,115 @@
+"""``kdf sweep``: the paper's Fig. 6, main-order vibration over speed for KDF, DMF and SMF (or,
+with ``--device none``, the vibratory torques of the 6-cylinder's crankshaft)."""
+import json
+
+from kdf_sim.common.progress import Progress
+from kdf_sim.common.validation import InputError, in_range
+
+
+def add_parser(commands):
+    parser = commands.add_parser(
+        'sweep', help="the paper's Fig. 6: main-order vibration over speed for KDF, DMF and SMF",
+        description='Steady states over speed at each load for the KDF with fixed eccentricity '
+                    '(e_max) and with eccentricity and phase from the lookup table, the DMF and '
+                    'the single mass flywheel; with --engine mendes2008_6cyl --device none, the '
+                    'vibratory torques of its crankshaft.')
+    parser.add_argument('--engine', default='i3_1l0_turbo',
+                        help='built-in engine (default i3_1l0_turbo)')
+    parser.add_argument('--device', action='append',
+                        help='kdf_fixed, kdf_scheduled, dmf, smf, dmf_cpva (repeat; default all), '
+                             'or none (crankshaft check of mendes2008_6cyl)')
+    parser.add_argument('--load', action='append', type=float,
+                        help='load 0..1 (repeat; default 1.0 and 0.5)')
+    parser.add_argument('--speed-rpm', nargs=3, type=float, metavar=('START', 'STOP', 'COUNT'),
+                        help='speed grid (default 800 4000 35; 1000 2550 16 for --device none)')
+    parser.add_argument('--table', metavar='FILE.yaml',
+                        help='lookup table from kdf table (default: built for the engine\'s '
+                             'design)')
+    parser.add_argument('--workers', type=int, default=2, help='processes (default 2)')
+    parser.add_argument('--plot', metavar='FILE.png', default='kdf_sweep.png',
+                        help='plot (default kdf_sweep.png)')
+    parser.add_argument('--campbell', metavar='FILE.png', default='kdf_campbell.png',
+                        help='Campbell diagram of the models\' eigenfrequencies and the engine '
+                             'orders (default kdf_campbell.png)')
+    parser.add_argument('--json', action='store_true', help='print the curves as one JSON object')
+    parser.add_argument('--no-progress', action='store_true',
+                        help='do not show progress on stderr')
+    return parser
+
+
+def speed_grid(args, chain):
+    """The speeds (rpm) of ``--speed-rpm`` or the default grid; ``chain``: the crankshaft
+    check (``--device none``)."""
+    from kdf_sim.dynamics.sweep import rpm_grid
+    start, stop, count = args.speed_rpm or ((1000.0, 2550.0, 16) if chain
+                                            else (800.0, 4000.0, 35))
+    in_range('--speed-rpm START', start, 0.0, 20000.0, 'rpm', low_open=True)
+    in_range('--speed-rpm STOP', stop, start, 20000.0, 'rpm', low_open=True)
+    return rpm_grid(start, stop, int(in_range('--speed-rpm COUNT', count, 2, 1000)))
+
+
+def main(args, ros):
+    from kdf_analysis.plots import campbell_plot, chain_plot, sweep_plot
+    from kdf_sim.dynamics import sweep
+    from kdf_sim.models.engines import builtin_engine
+    devices = args.device or list(sweep.DEVICES)
+    chain = devices == ['none']
+    loads = args.load or ([1.0] if chain else [1.0, 0.5])
+    for i, load in enumerate(loads):
+        in_range(f'--load[{i}]', load, 0.0, 1.0)
+    workers = int(in_range('--workers', args.workers, 1, 64))
+    if not chain and 'none' in devices:
+        raise InputError('--device', 'none (the crankshaft check) runs alone')
+    speeds = speed_grid(args, chain)
+    bar = Progress('kdf sweep', 1, 'runs', enabled=not args.no_progress)
+    if chain:
+        result = sweep.chain_sweep(args.engine, speeds, loads[0], workers, bar.update)
+        chain_plot(result, args.plot)
+    else:
+        lookup = table_lookup(args, speeds, workers)
+        result = sweep.sweep(args.engine, speeds, loads, lookup, devices, workers, bar.update)
+        result['shape'] = sweep.shape_checks(result)
+        sweep_plot(result, args.plot)
+    bar.close()
+    result['plot'] = args.plot
+    order = builtin_engine(args.engine).main_order
+    campbell_plot([], [], [], f'{args.engine}, linear modes of the models', '-', args.campbell,
+                  line_orders=[order * m for m in (1, 2, 3, 4)],
+                  modes=sweep.campbell_modes(result))
+    result['campbell'] = args.campbell
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print_result(result, chain, args)
+    return 0
+
+
+def table_lookup(args, speeds, workers):
+    """The lookup table of ``--table``, or one built for the engine's design over ``speeds``."""
+    from kdf_control.scheduling.lookup import Lookup
+    from kdf_control.scheduling.table import design_lookup
+    from kdf_sim.models.designs import builtin_design
+    if args.table:
+        return Lookup.from_file(args.table)
+    return design_lookup(builtin_design(args.engine), speeds[0], speeds[-1], workers)
+
+
+def print_result(result, chain, args):
+    """The lines of a sweep (or of the crankshaft check) and the files written."""
+    if chain:
+        frequencies = ', '.join(f'{f:.0f}' for f in result['eigenfrequencies_hz'])
+        print(f"eigenfrequencies_hz {frequencies}")
+        for shaft in result['shafts']:
+            print(f"{shaft['name']:15} max vibratory torque "
+                  f"{max(shaft['vibratory_torque_nm']):8.0f} N m")
+    else:
+        for entry in result['loads']:
+            print(f"load {entry['load']:.2f}: full compensation at "
+                  f"{entry['full_compensation_speed_rpm']:.0f} rpm")
+            for d in entry['devices']:
+                print(f"  {d['device']:14} crankshaft {min(d['crank_main_order_rpm']):7.2f} .. "
+                      f"{max(d['crank_main_order_rpm']):7.2f} rpm, gearbox input "
+                      f"{min(d['gearbox_main_order_rpm']):7.2f} .. "
+                      f"{max(d['gearbox_main_order_rpm']):7.2f} rpm")
+        print(f"plot {args.plot}")
+    print(f"campbell {args.campbell}")

@@ -1,0 +1,82 @@
+"""``kdf synth``: mechanism parameters fitted to a demanded compensation torque (paper eq. 8)."""
+from kdf_analysis.app.common import demand_source, design_from, emit
+from kdf_sim.common.config import check_sections, load_config, section
+from kdf_sim.common.units import RPM
+from kdf_sim.common.validation import InputError, in_range
+
+
+def add_parser(commands):
+    parser = commands.add_parser(
+        'synth', help='fit mechanism parameters to a demanded compensation torque (paper eq. 8)',
+        description='Least squares of the mechanism drive torque (flywheel, planet, pin block, '
+                    'rod, counterweight) against the demand (an engine at an operating point, or '
+                    'harmonics), over eccentricity, phase and the chosen design parameters within '
+                    'bounds.')
+    parser.add_argument('--config', metavar='FILE', required=True,
+                        help='YAML file with a synth: section')
+    parser.add_argument('--json', action='store_true', help='print the result as one JSON object')
+    parser.add_argument('--plot', metavar='FILE.png', help='write demanded against fitted torque')
+    return parser
+
+
+def free_bounds(spec):
+    """The design parameters ``free`` of the synth section maps to [low, high]:
+    {name: (low, high)}."""
+    from kdf_control.scheduling.synthesis import DESIGN_PARAMETERS
+    free = spec.get('free', {})
+    if not isinstance(free, dict):
+        raise InputError('synth.free', f'must map parameter names '
+                                       f'({", ".join(DESIGN_PARAMETERS)}) to [low, high]')
+    bounds = {}
+    for name, value in free.items():
+        if not (isinstance(value, list) and len(value) == 2):
+            raise InputError(f'synth.free.{name}', 'must be [low, high]')
+        bounds[name] = (value[0], value[1])
+    return bounds
+
+
+def main(args, ros):
+    import numpy as np
+
+    from kdf_control.scheduling.synthesis import period_angles, synthesise
+    config = load_config(args.config)
+    check_sections(config, {'synth'})
+    spec = section(config, 'synth', {'speed_rpm', 'torque', 'engine', 'load', 'design',
+                                     'overrides', 'free', 'points'}, required=('speed_rpm',))
+    torque, _, speed, source = demand_source(spec, 'synth')
+    design = design_from(spec, 'synth', spec.get('engine', 'i3_1l0_turbo'))
+    bounds = free_bounds(spec)
+    points = int(in_range('synth.points', spec.get('points', 720), 16, 10 ** 6))
+    phi = period_angles(design, points)
+    values = np.asarray(torque(phi), dtype=float)
+    demand = values - values.mean()
+    try:
+        result = synthesise(design, phi, demand, speed, bounds)
+    except InputError as error:
+        raise error.within('', 'synth') from None
+    out = {
+        'values': result.values,
+        'residual_rms_nm': result.residual_rms,
+        'relative_residual': result.relative_residual,
+        'main_order_residual': result.main_order_residual,
+        'objective_nm2': result.objective,
+        'active_bounds': result.active_bounds,
+        'success': result.success,
+        'evaluations': result.evaluations,
+        'speed_rpm': speed / RPM,
+        'torque_source': source,
+        'design': design.engine,
+        'eccentricity_max': design.eccentricity_max,
+    }
+    if args.plot:
+        from kdf_analysis.plots import synthesis_plot
+        from kdf_control.scheduling.synthesis import mechanism_torque
+        fitted = design.with_parameters(**{k: v for k, v in result.values.items() if k in bounds})
+        made = mechanism_torque(fitted, result.values['eccentricity'], result.values['phase'], phi,
+                                speed)
+        title = (f'synthesis for {source} at {speed / RPM:.0f} rpm: '
+                 f'main order left {100 * result.main_order_residual:.1f} %')
+        synthesis_plot(phi, demand, made, title, args.plot)
+        out['plot'] = args.plot
+    emit(out, args.json)
+    return 0

@@ -1,0 +1,89 @@
+"""``kdf validate-rig BAG``: the paper's Fig. 9 for a rig recording, model against
+measurement."""
+import json
+from pathlib import Path
+
+from kdf_analysis.app.common import load_rig, read_recording
+from kdf_sim.common.units import RPM
+from kdf_sim.common.validation import in_range
+
+
+def add_parser(commands):
+    parser = commands.add_parser(
+        'validate-rig', help='the paper\'s Fig. 9 for a rig recording: model against measurement',
+        description='(a) the torque over time at the start speed, (b) the 1.5th and 3rd order '
+                    'over speed, model against measurement, with the first eigenfrequency marked: '
+                    'fig9.png and fig9.json in --out.')
+    parser.add_argument('bag', metavar='BAG', help='the bag folder (or file)')
+    parser.add_argument('--params', metavar='FILE.yaml',
+                        help='rig parameters (default built-in)')
+    parser.add_argument('--trace-length', type=float, default=0.3,
+                        help='s of torque trace in (a) (default 0.3)')
+    parser.add_argument('--out', default='kdf-validate-rig',
+                        help='folder for the files (default kdf-validate-rig)')
+    parser.add_argument('--json', action='store_true', help='print the result as one JSON object')
+    parser.add_argument('--no-progress', action='store_true',
+                        help='do not show progress on stderr')
+    return parser
+
+
+def main(args, ros):
+    from kdf_analysis.plots import rig_validation_plot
+    rig = load_rig(args.params)
+    rec = read_recording(args, 'kdf validate-rig')
+    result = comparison(rec, rig, in_range('--trace-length', args.trace_length, 0.01, 100.0, 's'))
+    result = {'bag': str(args.bag), 'parameters': args.params or 'built-in', **result}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / 'fig9.json').write_text(json.dumps(result))
+    rig_validation_plot(result, out / 'fig9.png')
+    result['files'] = [str(out / 'fig9.json'), str(out / 'fig9.png')]
+    if args.json:
+        print(json.dumps(result))
+    else:
+        trace = result['trace']
+        print(f"(a) torque at {trace['speed_rpm']:.0f} rpm, "
+              f"e = {1e3 * trace['eccentricity']:.1f} mm: correlation {trace['correlation']:.4f}")
+        for cut in result['orders']:
+            print(f"(b) order {cut['order']:g} over {min(cut['speed_rpm']):.0f}-"
+                  f"{max(cut['speed_rpm']):.0f} rpm: correlation {cut['correlation']:.4f}")
+        print(f"first eigenfrequency {result['eigenfrequency_hz']:.1f} Hz: order 3 at "
+              f"{result['resonance_speed_rpm']['3']:.0f} rpm")
+        print('files ' + ' '.join(result['files']))
+    return 0
+
+
+def comparison(rec, rig, trace_length):
+    """Fig. 9's figures of the recording ``rec`` against the model ``rig``: (a) the torque
+    over ``trace_length`` s from the start of the compared part, (b) the orders over speed, the
+    first eigenfrequency (Hz) and the speeds (rpm) at which the orders meet it."""
+    import numpy as np
+
+    from kdf_analysis.rig import fit as rig_fit
+    from kdf_sim.rig.model import rig_modes
+    compared = rig_fit.Comparison(rec)
+    signals = rig_fit.simulate(rec, rig)
+    d = rec.data
+    start = int(np.argmax(compared.mask))
+    window = slice(start, min(start + int(round(trace_length * rec.sample_rate)), d['time'].size))
+    model_trace = np.interp(d['carrier_angle'][window], signals['carrier_angle'],
+                            signals['torque_sensor'])
+    _, model_cuts = compared.model_features(signals)
+    modes = rig_modes(rig.with_values(eccentricity=rec.eccentricity, phase=rec.phase),
+                      float(np.median(d['carrier_speed'])) / RPM)
+    first = float(modes.eigenfrequencies_hz[0])
+    measured = d['torque_sensor_torque'][window]
+    return {
+        'trace': {'speed_rpm': float(np.mean(d['carrier_speed'][window]) / RPM),
+                  'eccentricity': rec.eccentricity, 'time_s': d['time'][window].tolist(),
+                  'measured': measured.tolist(), 'simulated': model_trace.tolist(),
+                  'correlation': float(np.corrcoef(measured, model_trace)[0, 1])},
+        'orders': [{'order': k, 'speed_rpm': compared.speed.tolist(),
+                    'measured': compared.amplitudes[:, j].tolist(),
+                    'simulated': model_cuts[:, j].tolist(),
+                    'correlation': float(np.corrcoef(compared.amplitudes[:, j],
+                                                     model_cuts[:, j])[0, 1])}
+                   for j, k in enumerate(rig_fit.CUT_ORDERS)],
+        'eigenfrequency_hz': first,
+        'resonance_speed_rpm': {f'{k:g}': 60.0 * first / k for k in rig_fit.CUT_ORDERS},
+    }

@@ -1,0 +1,170 @@
+"""The benchmarks of the graph as three processes (``kdf node sim|control|analysis``, the way a
+rig runs it) and the soak: the figures the nodes log when they stop, the CPU time and the
+memory of each process."""
+import math
+import re
+import resource
+import signal
+import subprocess
+import sys
+import time
+
+from kdf_analysis.bench.one_process import graph_env
+
+# The figures of the nodes' last log lines: name: pattern of the number.
+LOG_FIGURES = {
+    'published': r'(\d+) samples published', 'controls': r'\((\d+) with the operating point\)',
+    'answered': r'\((\d+) answering a sample\)',
+    'median': r'latency median ([\d.]+) ms', 'p99': r'p99 ([\d.]+) ms',
+    'pace': r'real-time factor ([\d.]+)',
+    'analysed': r'(\d+) samples received', 'controlled': r'(\d+) engine_state received',
+    'held': r'(\d+) held for the actuators',
+}
+NAMES = ('sim', 'control', 'analysis')
+
+
+def bench_graph_processes(quick):
+    """The graph as three processes (``kdf node sim|control|analysis``, the way a rig runs it)
+    at 1 kHz unpaced and paced, and at 10 kHz unpaced: real-time factor, messages lost on the
+    consumed topics, loop latency (all from the nodes' own counts, logged when they stop), CPU
+    time and peak memory of each process."""
+    rows = []
+    seconds = 2.0 if quick else 5.0
+    # (sample rate, pace, control_rate): at 10 kHz with every topic at the sample rate, and with
+    # the operating point (engine_state, actuator_state, /clock) at 1 kHz, unpaced and paced
+    # (where the sim cannot keep the pace, the factor it reaches).
+    runs = ((1000, 1.0, 0),) if quick else ((1000, 0.0, 0), (1000, 1.0, 0), (10000, 0.0, 0),
+                                           (10000, 0.0, 1000), (10000, 1.0, 1000))
+    for rate, pace, control_rate in runs:
+        duration = seconds if rate == 1000 else max(1.0, seconds / 2.5)
+        run = graph_processes(rate, pace, duration, control_rate=control_rate)
+        control = f', operating point at {control_rate // 1000} kHz' if control_rate else ''
+        label = (f'graph {rate // 1000} kHz{control} three processes '
+                 f'{"paced 1x" if pace else "unpaced"}')
+        rows += graph_rows(label, run, '0' if rate == 1000 and pace else '-',
+                           '>= 1' if pace else '-')
+    return rows
+
+
+def soak(seconds, progress=None, out='kdf-soak'):
+    """The three-process graph paced at 1 kHz for ``seconds``: the rows of bench_graph_processes
+    and each process's resident memory growth from the first tenth of the run to its middle
+    and from the middle to the end (a leak grows in both halves; a warm-up only in the first).
+    Writes the resident memory over time to OUT.csv and OUT.png."""
+    from kdf_analysis.plots import memory_plot
+    run = graph_processes(1000, 1.0, seconds, progress)
+    rows = graph_rows(f'soak {seconds:g} s, graph 1 kHz three processes paced 1x', run, '0',
+                      '>= 1')
+    samples = run['rss']
+    with open(f'{out}.csv', 'w', encoding='utf-8') as stream:
+        stream.write('time_s,' + ','.join(f'{name}_rss_mb' for name in NAMES) + '\n')
+        for t, rss in samples:
+            stream.write(f'{t:.1f},' + ','.join(f'{rss[name]:.2f}' for name in NAMES) + '\n')
+    memory_plot(samples, NAMES, f'kdf bench --soak {seconds:g}: resident memory, three '
+                                'processes paced at 1 kHz', f'{out}.png')
+
+    def at(fraction):
+        return next((r for t, r in samples if t >= fraction * seconds),
+                    samples[-1][1]) if samples else {}
+    early, middle, late = at(0.1), at(0.5), samples[-1][1] if samples else {}
+    for name in NAMES:
+        first = middle.get(name, math.nan) - early.get(name, math.nan)
+        rows.append({'name': f'soak: {name} resident memory, {0.5 * seconds:g} s -> the end',
+                     'figure': late.get(name, math.nan) - middle.get(name, math.nan),
+                     'unit': f'MB growth ({0.1 * seconds:g} s -> {0.5 * seconds:g} s: '
+                             f'{first:+.1f}; {early.get(name, math.nan):.1f} -> '
+                             f'{late.get(name, math.nan):.1f})',
+                     'target': '~0'})
+    return rows
+
+
+def graph_rows(label, run, lost_target, pace_target):
+    """The rows of one run of ``graph_processes``."""
+    figures, lost, cpu, peak = run['figures'], run['lost'], run['cpu'], run['peak']
+    return [{'name': f'{label}: real-time factor', 'figure': figures.get('pace', math.nan),
+             'unit': 'sim s / wall s', 'target': pace_target},
+            {'name': f'{label}: messages lost (worst topic)', 'figure': max(lost.values()),
+             'unit': f'of {figures["published"]:.0f} / {figures["controls"]:.0f} '
+                     f'({lost["analysed"]:.0f} / {lost["controlled"]:.0f} / '
+                     f'{lost["answered"]:.0f}; {figures.get("held", 0.0):.0f} held)',
+             'target': lost_target},
+            {'name': f'{label}: loop latency median / p99', 'figure': figures.get('p99', math.nan),
+             'unit': f'ms p99 (median {figures.get("median", math.nan):.2f})', 'target': '-'},
+            {'name': f'{label}: CPU s sim / control / analysis', 'figure': cpu['sim'],
+             'unit': f's ({cpu["control"]:.1f} / {cpu["analysis"]:.1f})', 'target': '-'},
+            {'name': f'{label}: peak memory sim / control / analysis', 'figure': peak['sim'],
+             'unit': f'MB ({peak["control"]:.0f} / {peak["analysis"]:.0f})', 'target': '-'}]
+
+
+def graph_processes(rate, pace, duration, progress=None, control_rate=0):
+    """Runs ``kdf node control``, ``kdf node analysis`` and a ``kdf node sim`` of ``duration`` s
+    at ``rate`` Hz (paced at ``pace``, 0 unpaced) that waits for the other two; returns the
+    nodes' logged figures, losses per consumer, CPU s, peak and sampled resident memory (MB)."""
+    env = graph_env()
+    kdf = [sys.executable, '-m', 'kdf_analysis.app', 'node']
+    listeners = {name: subprocess.Popen(kdf + [name], env=env, stderr=subprocess.PIPE, text=True)
+                 for name in ('control', 'analysis')}
+    sim = subprocess.Popen(kdf + ['sim', '--ros-args', '-p', f'publish_rate:={rate:.1f}', '-p',
+                                  f'duration:={duration}', '-p', f'real_time_factor:={pace}',
+                                  '-p', f'control_rate:={control_rate:.1f}', '-p',
+                                  'wait_subscribers:=1.0'],
+                           env=env, stderr=subprocess.PIPE, text=True)
+    processes = {'sim': sim, **listeners}
+    peak = {name: 0.0 for name in processes}
+    rss, begun = [], time.monotonic()
+    started = _children_cpu()
+    while sim.poll() is None:  # reaps the sim: its CPU is what the children's count grew by
+        for name, process in processes.items():
+            peak[name] = max(peak[name], _memory(process.pid, 'VmHWM'))
+        rss.append((time.monotonic() - begun,
+                    {name: _memory(p.pid, 'VmRSS') for name, p in processes.items()}))
+        if progress:
+            progress(min(time.monotonic() - begun, duration), duration)
+        time.sleep(0.2 if duration < 60 else 5.0)
+    time.sleep(1.0)  # the last samples
+    logs, cpu = {}, {'sim': _children_cpu() - started}
+    for name, process in processes.items():
+        peak[name] = max(peak[name], _memory(process.pid, 'VmHWM'))
+        before = _children_cpu()
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+        logs[name] = process.communicate(timeout=60)[1]
+        if name != 'sim':
+            cpu[name] = _children_cpu() - before
+    figures = log_figures(logs.values())
+    # The engine states a starting controller holds while it waits for the actuators' state
+    # are not answered on purpose: not lost.
+    sent = {'analysed': figures.get('published', 0.0), 'controlled': figures.get('controls', 0.0),
+            'answered': figures.get('controls', 0.0) - figures.get('held', 0.0)}
+    lost = {k: sent[k] - figures.get(k, 0.0) for k in sent}
+    return {'figures': figures, 'lost': lost, 'cpu': cpu, 'peak': peak, 'rss': rss}
+
+
+def log_figures(logs):
+    """The figures of ``LOG_FIGURES`` found in the nodes' logs: {name: number}."""
+    figures = {}
+    for text in logs:
+        for key, pattern in LOG_FIGURES.items():
+            found = re.search(pattern, text)
+            if found:
+                figures[key] = float(found.group(1))
+    return figures
+
+
+def _memory(pid, field):
+    """A memory figure (MB) of a running process from /proc (Linux): VmHWM the peak resident,
+    VmRSS the resident now; 0 where unknown."""
+    try:
+        with open(f'/proc/{pid}/status', encoding='ascii') as status:
+            for line in status:
+                if line.startswith(field + ':'):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return 0.0
+
+
+def _children_cpu():
+    """CPU s (user and system) of the reaped child processes."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime

@@ -1,0 +1,123 @@
+"""The sim's parameters as data (``PARAMETERS``, declared on the node by
+``kdf_sim.ros.parameters.declare``), and the simulation they configure."""
+from kdf_sim.common.config import load_config
+from kdf_sim.common.parameters import ParameterSpec
+from kdf_sim.common.validation import InputError
+from kdf_sim.dynamics.drivetrain import DEVICES, Driveline
+from kdf_sim.dynamics.simulation import Simulation, actuators
+from kdf_sim.dynamics.steady import MAX_STEP
+from kdf_sim.models.designs import DESIGNS, builtin_design
+from kdf_sim.models.engine import HarmonicTorque
+from kdf_sim.models.engines import ENGINES, builtin_engine
+from kdf_sim.models.profile import Profile, scenario_from_config
+
+# The torque of engine 'harmonic': a 3-cylinder-like mean and 1.5th and 3rd orders (N m).
+DEFAULT_TORQUE = {'mean': 170.0, 'orders': [1.5, 3.0], 'amplitudes': [350.0, 90.0],
+                  'phases': [0.0, 0.0]}
+DEFAULT_DESIGN = 'i3_1l0_turbo'  # for an engine without a built-in design
+
+PARAMETERS = [
+    ParameterSpec('engine', 'i3_1l0_turbo',
+                  f'Engine: {", ".join(sorted(ENGINES))} or harmonic (torque.*)', read_only=True),
+    ParameterSpec('device', 'kdf', f'Flywheel: {", ".join(DEVICES)}', read_only=True),
+    ParameterSpec('design', '',
+                  "KDF design (built-in, by engine name); empty = the engine's, else i3_1l0_turbo",
+                  read_only=True),
+    ParameterSpec('load_side', 'dyno',
+                  'Load: dyno (holds the profile speed) or vehicle (road load; profile load only)',
+                  read_only=True),
+    ParameterSpec('scenario_file', '',
+                  'YAML file whose run: section (profile, duration) replaces profile.* and '
+                  'duration', read_only=True),
+    ParameterSpec('publish_rate', 1000.0, 'Rate of published samples (Hz of sim time)',
+                  1.0, 100000.0, read_only=True),
+    ParameterSpec('step_size', MAX_STEP,
+                  'Largest integrator step (s); each publish period is split into equal RK4 steps',
+                  1e-7, 1e-2, read_only=True),
+    ParameterSpec('real_time_factor', 0.0,
+                  'Sim seconds per wall second; 0 = as fast as possible', 0.0, 1000.0),
+    ParameterSpec('duration', 0.0,
+                  'Sim time after which the node stops (s); 0 = run until stopped', 0.0, 1e6,
+                  read_only=True),
+    ParameterSpec('control_rate', 0.0,
+                  'Rate of engine_state, actuator_state and /clock (Hz of sim time; a divisor of '
+                  'publish_rate); 0 = publish_rate', 0.0, 100000.0, read_only=True),
+    ParameterSpec('diagnostics_period', 1.0,
+                  'Period of the status on /diagnostics (s of sim time)', 0.001, 3600.0,
+                  read_only=True),
+    ParameterSpec('wait_subscribers', 0.0,
+                  'Start once joint_states and engine_state have this many subscribers each '
+                  '(and 0.5 s more: discovery runs both ways); 0 = at once', 0.0, 100.0,
+                  read_only=True),
+    ParameterSpec('dyno_bandwidth', 1.0, 'Bandwidth of the dynamometer speed control (Hz)',
+                  1e-3, 100.0, read_only=True),
+    ParameterSpec('engine_gain', 1.0,
+                  "Factor on the engine's gas torque: an engine unlike the model the table was "
+                  'made for', 0.0, 10.0, read_only=True),
+    ParameterSpec('torque.mean', DEFAULT_TORQUE['mean'], 'Mean engine torque at full load (N m)',
+                  -1e5, 1e5, read_only=True),
+    ParameterSpec('actuator.eccentricity_max', 0.0,
+                  "End of travel of the eccentricity e (m); 0 = the design's e_max", 0.0, 1.0,
+                  read_only=True),
+    ParameterSpec('actuator.eccentricity_rate_limit', 0.02, 'Largest rate of e (m/s)',
+                  1e-9, 100.0, read_only=True),
+    ParameterSpec('actuator.phase_rate_limit', 3.0, 'Largest rate of the phase beta (rad/s)',
+                  1e-9, 1000.0, read_only=True),
+    ParameterSpec('actuator.time_constant', 0.02, 'Time constant of both actuators (s)',
+                  1e-6, 100.0, read_only=True),
+    ParameterSpec('profile.time', [0.0], 'Breakpoint times of the operating profile (s)',
+                  read_only=True),
+    ParameterSpec('profile.speed_rpm', [2000.0], 'Engine speed at each breakpoint (rpm)',
+                  read_only=True),
+    ParameterSpec('profile.load', [1.0],
+                  'Engine load at each breakpoint (fraction of full load, 0..1)', read_only=True),
+    ParameterSpec('torque.orders', DEFAULT_TORQUE['orders'],
+                  'Orders of the engine torque harmonics (1)', read_only=True),
+    ParameterSpec('torque.amplitudes', DEFAULT_TORQUE['amplitudes'],
+                  'Amplitudes at full load (N m)', read_only=True),
+    ParameterSpec('torque.phases', DEFAULT_TORQUE['phases'],
+                  'Phases (rad): amplitude cos(order angle + phase)', read_only=True),
+]
+
+
+def resolved(values: dict) -> dict:
+    """The declared ``values`` with the scenario file's profile and duration in place of
+    their own; InputError for a torque whose orders, amplitudes and phases differ in
+    number."""
+    values = dict(values)
+    for spec in PARAMETERS:
+        if isinstance(spec.default, list):
+            values[spec.name] = list(values[spec.name])  # ROS gives arrays of its own
+    if values['scenario_file']:
+        values.update(scenario_from_config(load_config(values['scenario_file'])))
+    counts = {len(values[f'torque.{key}']) for key in ('orders', 'amplitudes', 'phases')}
+    if len(counts) != 1:
+        raise InputError('torque', 'orders, amplitudes and phases need the same number of entries')
+    return values
+
+
+def build_simulation(values: dict) -> Simulation:
+    """The simulation the parameter ``values`` (resolved) describe: the engine (a built-in
+    one or harmonic), its KDF design (by name, else the engine's, else the default one)
+    with the actuators' travel, the profile and the driveline."""
+    if values['engine'] == 'harmonic':
+        engine = HarmonicTorque(values['torque.mean'], list(zip(
+            values['torque.orders'], values['torque.amplitudes'], values['torque.phases'],
+            strict=True)))
+    else:
+        engine = builtin_engine(values['engine'])
+    design_name = values['design'] or (values['engine'] if values['engine'] in DESIGNS
+                                       else DEFAULT_DESIGN)
+    design = builtin_design(design_name)
+    e_max = values['actuator.eccentricity_max'] or design.eccentricity_max
+    eccentricity, phase = actuators(e_max, values['actuator.eccentricity_rate_limit'],
+                                    values['actuator.phase_rate_limit'],
+                                    values['actuator.time_constant'])
+    profile = Profile(values['profile.time'], values['profile.speed_rpm'], values['profile.load'])
+    simulation = Simulation(engine, values['device'],
+                            design.with_parameters(eccentricity_max=e_max), profile,
+                            eccentricity, phase, values['step_size'],
+                            Driveline(dyno_bandwidth=values['dyno_bandwidth']),
+                            values['load_side'])
+    simulation.model.excitation_gain = values['engine_gain']
+    return simulation
