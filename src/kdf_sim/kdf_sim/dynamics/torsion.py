@@ -115,7 +115,9 @@ def spring_energy(p: np.ndarray, delta: float) -> float:
     return energy
 
 
-@njit(cache=True, error_model='numpy', fastmath=True, inline='always')
+# Not inline='always': inlined in numba's IR it slowed the whole integrator by a quarter
+# (kdf bench: 205 -> 155 sim s / wall s of the KDF drivetrain); LLVM inlines it where it pays.
+@njit(cache=True, error_model='numpy', fastmath=True)
 def pendulums(q: np.ndarray, w: np.ndarray, pd_rotor: np.ndarray, pd_dof: np.ndarray,
               pd_par: np.ndarray, mass: np.ndarray, torque: np.ndarray, m_tv: np.ndarray,
               m_vv: np.ndarray, t_v: np.ndarray, dissipated: float) -> float:
