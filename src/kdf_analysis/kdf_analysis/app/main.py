@@ -8,7 +8,12 @@ Each command is a module of this folder with ``add_parser(commands)``, which add
 sub-parser, and ``main(args, ros)``, which runs it; ``COMMANDS`` lists them in the order of
 ``kdf --help``."""
 import os
+import signal
 import sys
+import tempfile
+import time
+import traceback
+from pathlib import Path
 
 from kdf_analysis.app import (
     accuracy,
@@ -27,6 +32,7 @@ from kdf_analysis.app import (
     validate_rig,
 )
 from kdf_analysis.app.common import Parser, UsageError
+from kdf_sim.common.outputs import ResourceError
 from kdf_sim.common.validation import InputError
 
 COMMANDS = (run, transfer, synth, table, sweep, orders, accuracy, replay, rig, estimate,
@@ -52,20 +58,75 @@ def build_parser():
 
 
 def main(argv=None):
+    """Runs one command; the exit code: 0 done, 2 bad input (one line naming the field), 1 a
+    failure of the machine (one line naming the resource) or an internal error (one line
+    naming the log file that holds its traceback), 130 after Ctrl-C, 143 after SIGTERM."""
     argv = sys.argv[1:] if argv is None else argv
     # The graph talks to this machine only, unless the user opens it on purpose.
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     own, ros = split_ros_args(argv)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         args = build_parser().parse_args(own)
-        return args.main(args, ros)
+        code = args.main(args, ros)
+        sys.stdout.flush()  # a full or closed stdout fails here, not at exit
+        return code
     except UsageError as error:
-        print(error, file=sys.stderr)
-        return 2
+        return _fail(str(error), 2)
     except InputError as error:
-        print(f'kdf: error: {error}', file=sys.stderr)
-        return 2
+        return _fail(f'kdf: error: {error}', 2)
     except BrokenPipeError:
         # The reader of stdout went away (`kdf ... | head`): not an error of kdf.
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except Terminated:
+        return _fail('kdf: stopped (SIGTERM)', 143)
+    except KeyboardInterrupt:
+        return _fail('kdf: interrupted', 130)
+    except ResourceError as error:
+        return _fail(f'kdf: error: {error}', 1)
+    except OSError as error:
+        return _fail(f'kdf: error: {error.filename or "output"}: {error.strerror or error}', 1)
+    except Exception:  # the one place an unforeseen error is caught
+        return _fail(f'kdf: internal error: {crash_report()}', 1)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+class Terminated(BaseException):
+    """SIGTERM, raised where the command is (as Ctrl-C raises KeyboardInterrupt), so that it
+    stops the same way: workers ended, no half-written output."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated
+
+
+def _fail(line, code):
+    """Prints ``line`` on stderr (if stderr is still there) and returns ``code``."""
+    try:
+        print(line, file=sys.stderr)
+    except OSError:
+        pass
+    if code != 2:
+        # Whatever stdout still holds cannot be written: do not fail again at exit.
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except OSError:
+            pass
+    return code
+
+
+def crash_report():
+    """Writes the traceback of the exception being handled to a log file; the one line that
+    says what failed and where the traceback is."""
+    kind, error, _ = sys.exc_info()
+    name = f'kdf-crash-{time.strftime("%Y%m%d-%H%M%S")}-{os.getpid()}.log'
+    path = Path(tempfile.gettempdir()) / name
+    try:
+        path.write_text(''.join(traceback.format_exc()), encoding='utf-8')
+        where = f'the traceback is in {path}'
+    except OSError:
+        where = 'its traceback could not be written'
+    message = str(error).splitlines()[0][:200] if str(error) else ''
+    return f'{kind.__name__}{": " + message if message else ""}; {where} (please report it)'
