@@ -30,3 +30,18 @@ def ros_context(ros_domain, tmp_path):
                signal_handler_options=SignalHandlerOptions.NO)
     yield context
     rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture(scope='session')
+def table_file(tmp_path_factory):
+    """A small real table from kdf table's code (2 speeds x 2 loads), as the mapping its file
+    holds: the valid table the table-file error cases change one field of."""
+    import numpy as np
+    import yaml
+
+    from kdf_control.scheduling.table import build_table, write_table
+    from kdf_sim.models.designs import I3_DESIGN
+    path = tmp_path_factory.mktemp('table') / 'table.yaml'
+    write_table(build_table(I3_DESIGN, np.array([1500.0, 2500.0]), np.array([0.5, 1.0]), points=64,
+                            workers=1), path)
+    return yaml.safe_load(path.read_text())

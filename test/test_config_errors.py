@@ -5,14 +5,12 @@ and exit 2, never a traceback; the valid file each case is made from is accepted
 (`pytest -s` prints it) is kept in the README."""
 import re
 
-import numpy as np
 import pytest
 import yaml
 
 from harness import run_kdf
 from kdf_analysis.app import main as cli
 from kdf_control.scheduling.lookup import Lookup
-from kdf_control.scheduling.table import build_table, write_table
 from kdf_sim.models.designs import I3_DESIGN
 
 RUN = {'run': {'profile': {'time': [0.0, 1.0], 'speed_rpm': [1500.0, 2000.0], 'load': [1.0, 1.0]},
@@ -57,6 +55,8 @@ CASES = [
     ('run --config', 'profile lists of different lengths',
      changed(RUN, 'run.profile.load', [1.0]), 'run.profile'),
     ('run --config', 'negative duration', changed(RUN, 'run.duration', -1.0), 'run.duration'),
+    ('run --config', 'a profile time beyond the longest run',
+     changed(RUN, 'run.profile.time.1', 1e308), 'run.profile.time[1]'),
     ('transfer --config', 'unknown key', changed(TRANSFER, 'transfer.+inertai', 0.1),
      'transfer.inertai'),
     ('transfer --config', 'wrong type', changed(TRANSFER, 'transfer.inertia', 'heavy'),
@@ -65,6 +65,10 @@ CASES = [
      'transfer.inertia'),
     ('transfer --config', 'zero inertia', changed(TRANSFER, 'transfer.inertia', 0.0),
      'transfer.inertia'),
+    ('transfer --config', 'inertia beyond its physical range',
+     changed(TRANSFER, 'transfer.inertia', 1e308), 'transfer.inertia'),
+    ('transfer --config', 'points not a whole number',
+     changed(TRANSFER, 'transfer.+points', 10001.5), 'transfer.points'),
     ('synth --config', 'unknown key', changed(SYNTH, 'synth.+frees', {}), 'synth.frees'),
     ('synth --config', 'unknown design parameter',
      changed(SYNTH, 'synth.overrides.+flywheel_inertia', 0.1), 'synth.overrides.flywheel_inertia'),
@@ -81,6 +85,10 @@ CASES = [
      changed(SYNTH, 'synth.overrides.+rod_length', 0.127), 'synth.overrides.mechanism'),
     ('synth --config', 'free bounds not a pair', changed(SYNTH, 'synth.+free', {'flywheel': 0.1}),
      'synth.free.flywheel'),
+    ('synth --config', 'equal free bounds',
+     changed(SYNTH, 'synth.+free', {'flywheel': [0.1, 0.1]}), 'synth.free.flywheel'),
+    ('synth --config', 'a free bound beyond its physical range',
+     changed(SYNTH, 'synth.+free', {'flywheel': [0.02, 1e308]}), 'synth.free.flywheel[1]'),
     ('table --config', 'unknown key', changed(TABLE, 'table.+speeds', [1000.0]), 'table.speeds'),
     ('table --config', 'unknown design', changed(TABLE, 'table.design', 'v12'), 'table.design'),
     ('table --config', 'negative inertia',
@@ -109,15 +117,6 @@ CASES = [
 ]
 
 
-@pytest.fixture(scope='module')
-def table_file(tmp_path_factory):
-    """A small real table from kdf table's code (2 speeds x 2 loads)."""
-    path = tmp_path_factory.mktemp('table') / 'table.yaml'
-    write_table(build_table(I3_DESIGN, np.array([1500.0, 2500.0]), np.array([0.5, 1.0]), points=64,
-                            workers=1), path)
-    return yaml.safe_load(path.read_text())
-
-
 # Changes to the table file: (what is wrong, path, value, field).
 TABLE_FILE_CASES = [
     ('unknown key', '+eccentricty', [[0.0]], 'table.eccentricty'),
@@ -132,6 +131,7 @@ TABLE_FILE_CASES = [
     ('negative flywheel inertia', 'masses.flywheel', -0.08, 'table.masses.flywheel'),
     ('unknown geometry field', 'geometry.+rod', 0.08, 'table.geometry.rod'),
     ('cannot assemble', 'geometry.rod_length', 0.2, 'table.mechanism'),
+    ('phase period not that of the recorded design', 'phase_period', 1.0, 'table.phase_period'),
 ]
 
 

@@ -1,4 +1,5 @@
-"""PNG plots of kdf results (matplotlib, no screen needed)."""
+"""PNG plots of kdf results (matplotlib, no screen needed). Each is written whole or not at
+all (``kdf_sim.common.outputs.written``): a full disk is an error and leaves no PNG."""
 import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -11,9 +12,22 @@ from numpy.typing import ArrayLike
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
 
+from kdf_sim.common.outputs import written  # noqa: E402
+
 if TYPE_CHECKING:  # the plots take these results; they need not import their models
     from kdf_control.scheduling.table import LookupTable
     from kdf_sim.models.transfer import Transfer
+
+
+def save(figure: 'plt.Figure', path: str | Path) -> None:
+    """Lays out ``figure``, writes it to ``path`` as a PNG (whole or not at all) and closes
+    it, also when the write fails or is interrupted."""
+    try:
+        figure.tight_layout()
+        with written(path, 'wb') as stream:
+            figure.savefig(stream, format='png', dpi=110)
+    finally:
+        plt.close(figure)
 
 
 def transfer_plot(transfer: 'Transfer', path: str | Path) -> None:
@@ -43,9 +57,7 @@ def transfer_plot(transfer: 'Transfer', path: str | Path) -> None:
     axes[3].legend()
     for axis in axes:
         axis.grid(True, alpha=0.3)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    save(figure, path)
 
 
 def table_plot(table: 'LookupTable', path: str | Path) -> None:
@@ -69,9 +81,7 @@ def table_plot(table: 'LookupTable', path: str | Path) -> None:
                  markersize=4, label='saturated at e_max')
     axes[0].legend(loc='lower right', fontsize=8)
     axes[0].set_ylabel('load (%)')
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    save(figure, path)
 
 
 def synthesis_plot(phi: np.ndarray, demand: np.ndarray, fitted: np.ndarray, title: str,
@@ -89,9 +99,7 @@ def synthesis_plot(phi: np.ndarray, demand: np.ndarray, fitted: np.ndarray, titl
     axes[1].set_xlabel(r'crank angle $\varphi$ (deg)')
     for axis in axes:
         axis.grid(True, alpha=0.3)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    save(figure, path)
 
 
 LABELS = {'kdf_fixed': ('KDF, fixed e = e_max', 'tab:red', '-'),
@@ -122,9 +130,7 @@ def sweep_plot(result: dict, path: str | Path) -> None:
         axis.set_ylabel('main-order speed amplitude (rpm)')
         axis.grid(True, alpha=0.3)
         axis.legend(fontsize=8)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    save(figure, path)
 
 
 def chain_plot(result: dict, path: str | Path) -> None:
@@ -139,9 +145,7 @@ def chain_plot(result: dict, path: str | Path) -> None:
     axis.set_ylabel('vibratory torque, half peak to peak (N m)')
     axis.grid(True, alpha=0.3)
     axis.legend(fontsize=8, ncol=2)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    save(figure, path)
 
 
 def runup_plot(controlled: tuple[np.ndarray, np.ndarray], baseline: tuple[np.ndarray, np.ndarray],
@@ -164,9 +168,7 @@ def runup_plot(controlled: tuple[np.ndarray, np.ndarray], baseline: tuple[np.nda
     axis.set_ylabel('main-order amplitude (rpm)')
     axis.grid(True, alpha=0.3)
     axis.legend()
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    save(figure, path)
 
 
 def order_map_plot(speed_rpm: np.ndarray, orders: np.ndarray, amplitudes: np.ndarray, title: str,
@@ -181,9 +183,7 @@ def order_map_plot(speed_rpm: np.ndarray, orders: np.ndarray, amplitudes: np.nda
     axis.set_xlabel('order')
     axis.set_ylabel('speed (rpm)')
     axis.set_title(f'order map: {title}')
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    save(figure, path)
 
 
 def campbell_plot(speed_rpm: ArrayLike, orders: ArrayLike, amplitudes: ArrayLike, title: str,
@@ -225,9 +225,7 @@ def campbell_plot(speed_rpm: ArrayLike, orders: ArrayLike, amplitudes: ArrayLike
     axis.set_xlabel('speed (rpm)')
     axis.set_ylabel('frequency (Hz)')
     axis.set_title(f'Campbell view: {title}')
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    save(figure, path)
 
 
 def rig_validation_plot(result: dict, path: str | Path) -> None:
@@ -260,9 +258,7 @@ def rig_validation_plot(result: dict, path: str | Path) -> None:
     right.set_title('(b) order tracking of the torque')
     right.grid(True, alpha=0.3)
     right.legend(fontsize=8)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    save(figure, path)
 
 
 def order_cuts_plot(cuts: Iterable[dict], title: str, unit: str, path: str | Path) -> None:
@@ -277,9 +273,7 @@ def order_cuts_plot(cuts: Iterable[dict], title: str, unit: str, path: str | Pat
     axis.set_title(f'order cuts: {title}')
     axis.grid(True, alpha=0.3)
     axis.legend()
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    save(figure, path)
 
 
 def memory_plot(samples: Sequence[tuple[float, dict[str, float]]], names: Iterable[str],
@@ -295,6 +289,4 @@ def memory_plot(samples: Sequence[tuple[float, dict[str, float]]], names: Iterab
     axis.set_ylabel('resident memory (MB)')
     axis.legend()
     axis.grid(True, alpha=0.3)
-    figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    save(figure, path)

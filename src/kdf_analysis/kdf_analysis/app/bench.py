@@ -1,10 +1,9 @@
 """``kdf bench``: the speed figures of kdf, measured on this machine."""
-import json
 import os
 import platform
 
 from kdf_sim.common.progress import Progress
-from kdf_sim.common.validation import in_range
+from kdf_sim.common.validation import InputError, in_range
 
 
 def add_parser(commands):
@@ -23,18 +22,31 @@ def add_parser(commands):
 
 def main(args, ros):
     from kdf_analysis.bench import suite
+    from kdf_sim.common.outputs import dumps, output_file
+    from kdf_sim.ros.arguments import parse
+    parse(ros)  # a bad one is named as everywhere; and none is taken:
+    if ros:
+        raise InputError('--ros-args', 'kdf bench runs graphs of its own (on ROS domain '
+                                       'KDF_BENCH_DOMAIN, default 97) and takes no ROS arguments')
     if args.soak is not None:
         from kdf_analysis.bench.three_processes import soak
         seconds = in_range('--soak', args.soak, 5.0, 86400.0, 's')
+        for name in ('kdf-soak.csv', 'kdf-soak.png'):  # written at the end: checked now
+            output_file(name, '--soak')
         bar = Progress('kdf bench --soak', seconds, 's')
-        rows = soak(seconds, bar.update)
+        try:
+            rows = soak(seconds, bar.update)
+        finally:
+            bar.close()
     else:
         bar = Progress('kdf bench', len(suite.BENCHMARKS), 'benchmarks')
-        rows = suite.run(args.quick, progress=bar.update)
-    bar.close()
+        try:
+            rows = suite.run(args.quick, progress=bar.update)
+        finally:
+            bar.close()
     machine = f'{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}'
     if args.json:
-        print(json.dumps({'machine': machine, 'quick': args.quick, 'rows': rows}))
+        print(dumps({'machine': machine, 'quick': args.quick, 'rows': rows}))
     else:
         print(f'machine: {machine}')
         print(suite.format_rows(rows))

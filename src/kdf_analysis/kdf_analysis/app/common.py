@@ -3,15 +3,17 @@ and the inputs read from configuration sections and files (the demanded torque, 
 parameters, a rig recording). Only the standard library and ``kdf_sim.common`` are imported
 when the parser is built; the models when a command runs, so that every command starts fast."""
 import argparse
-import json
 from collections.abc import Callable
 from dataclasses import fields
 from typing import TYPE_CHECKING, NoReturn
 
 from kdf_sim.common.config import load_config, section
+from kdf_sim.common.outputs import dumps
 from kdf_sim.common.progress import Progress
 from kdf_sim.common.units import CYCLE, RPM
-from kdf_sim.common.validation import InputError, in_range
+from kdf_sim.common.validation import InputError, in_range, shown
+
+SPEED_RPM = (1.0, 20000.0)  # the engine speeds of the models
 
 if TYPE_CHECKING:
     from kdf_analysis.rig.fit import Recording
@@ -31,10 +33,11 @@ class Parser(argparse.ArgumentParser):
 
 
 def emit(result: dict, as_json: bool) -> None:
-    """Prints ``result`` as one JSON object, or as lines of key and value (a mapping in one
-    line of key=value pairs, floats to 7 significant digits)."""
+    """Prints ``result`` as one JSON object (strict JSON: NaN and infinities as null), or as
+    lines of key and value (a mapping in one line of key=value pairs, floats to 7 significant
+    digits)."""
     if as_json:
-        print(json.dumps(result))
+        print(dumps(result))
         return
     for key, value in result.items():
         if isinstance(value, dict):
@@ -51,8 +54,7 @@ def demand_source(spec: dict, where: str) -> tuple[Callable, float, float, str]:
     description)."""
     from kdf_sim.models.engine import HarmonicTorque
     from kdf_sim.models.engines import builtin_engine
-    speed_rpm = in_range(f'{where}.speed_rpm', spec['speed_rpm'], 0.0, 20000.0, 'rpm',
-                         low_open=True)
+    speed_rpm = in_range(f'{where}.speed_rpm', spec['speed_rpm'], *SPEED_RPM, 'rpm')
     speed = speed_rpm * RPM
     if ('torque' in spec) == ('engine' in spec):
         raise InputError(where, 'give either torque (harmonics) or engine (with load), '
@@ -82,6 +84,9 @@ def design_from(spec: dict, where: str, default: str) -> 'Design':
     overrides = spec.get('overrides', {})
     if not isinstance(overrides, dict):
         raise InputError(f'{where}.overrides', 'must be a mapping of parameter: value')
+    for key in overrides:
+        if not isinstance(key, str):
+            raise InputError(f'{where}.overrides.{shown(key)}', 'is not a parameter of the design')
     try:
         return design.with_parameters(**overrides)
     except InputError as error:
@@ -101,10 +106,10 @@ def load_rig(path: str | None) -> 'RigParameters':
     from kdf_sim.rig.model import DEFAULT_RIG
     if not path:
         return DEFAULT_RIG
-    values = section(load_config(path), 'rig', set(rig_fields()))
+    values = section(load_config(path, '--params'), 'rig', set(rig_fields()))
     for key, value in values.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise InputError(f'rig.{key}', f'must be a number, got {value!r}')
+            raise InputError(f'rig.{key}', f'must be a number, got {shown(value)}')
     return DEFAULT_RIG.with_values(**{k: float(v) for k, v in values.items()})
 
 

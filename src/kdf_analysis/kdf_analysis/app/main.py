@@ -33,7 +33,7 @@ from kdf_analysis.app import (
 )
 from kdf_analysis.app.common import Parser, UsageError
 from kdf_sim.common.outputs import ResourceError
-from kdf_sim.common.validation import InputError
+from kdf_sim.common.validation import InputError, shown
 
 COMMANDS = (run, transfer, synth, table, sweep, orders, accuracy, replay, rig, estimate,
             validate_rig, recover, bench, node)
@@ -61,10 +61,17 @@ def main(argv=None):
     """Runs one command; the exit code: 0 done, 2 bad input (one line naming the field), 1 a
     failure of the machine (one line naming the resource) or an internal error (one line
     naming the log file that holds its traceback), 130 after Ctrl-C, 143 after SIGTERM."""
+    process = argv is None  # the whole process (not a call from a test or a script)
     argv = sys.argv[1:] if argv is None else argv
     # The graph talks to this machine only, unless the user opens it on purpose.
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     own, ros = split_ros_args(argv)
+    # Started with stdout closed, Python drops what is printed; full, it fails at exit: both
+    # are errors of the command, named, while it runs.
+    stdout, stderr = sys.stdout, sys.stderr
+    sys.stdout = StandardOutput(stdout)
+    if stderr is None:  # started with stderr closed: progress and errors go nowhere
+        sys.stderr = open(os.devnull, 'w', encoding='utf-8')
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         args = build_parser().parse_args(own)
@@ -72,25 +79,59 @@ def main(argv=None):
         sys.stdout.flush()  # a full or closed stdout fails here, not at exit
         return code
     except UsageError as error:
-        return _fail(str(error), 2)
+        return _fail(str(error), 2, process)
     except InputError as error:
-        return _fail(f'kdf: error: {error}', 2)
+        return _fail(f'kdf: error: {error}', 2, process)
     except BrokenPipeError:
         # The reader of stdout went away (`kdf ... | head`): not an error of kdf.
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        if process:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), 1)
         return 0
     except Terminated:
-        return _fail('kdf: stopped (SIGTERM)', 143)
+        return _fail('kdf: stopped (SIGTERM)', 143, process)
     except KeyboardInterrupt:
-        return _fail('kdf: interrupted', 130)
+        return _fail('kdf: interrupted', 130, process)
     except ResourceError as error:
-        return _fail(f'kdf: error: {error}', 1)
+        return _fail(f'kdf: error: {error}', 1, process)
     except OSError as error:
-        return _fail(f'kdf: error: {error.filename or "output"}: {error.strerror or error}', 1)
+        where = shown(str(error.filename), quote=False) if error.filename else 'output'
+        return _fail(f'kdf: error: {where}: {error.strerror or error}', 1, process)
     except Exception:  # the one place an unforeseen error is caught
-        return _fail(f'kdf: internal error: {crash_report()}', 1)
+        return _fail(f'kdf: internal error: {crash_report()}', 1, process)
     finally:
         signal.signal(signal.SIGTERM, previous)
+        sys.stdout = stdout if stdout is not None else sys.stdout
+
+
+class StandardOutput:
+    """``stream`` (stdout, or None when closed) with a failed write as a ResourceError naming
+    stdout; a reader that went away stays a BrokenPipeError (not an error of kdf)."""
+
+    def __init__(self, stream):
+        self.stream = stream
+
+    def write(self, text):
+        if self.stream is None:
+            raise ResourceError('stdout: standard output is closed')
+        try:
+            return self.stream.write(text)
+        except BrokenPipeError:
+            raise
+        except OSError as error:
+            raise ResourceError(f'stdout: {error.strerror or error}') from None
+
+    def flush(self):
+        if self.stream is None:
+            return
+        try:
+            self.stream.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as error:
+            raise ResourceError(f'stdout: {error.strerror or error}') from None
+
+    def __getattr__(self, name):
+        return getattr(self.stream, name)
 
 
 class Terminated(BaseException):
@@ -102,16 +143,17 @@ def _on_sigterm(signum, frame):
     raise Terminated
 
 
-def _fail(line, code):
-    """Prints ``line`` on stderr (if stderr is still there) and returns ``code``."""
+def _fail(line, code, process):
+    """Prints ``line`` on stderr (if stderr is still there) and returns ``code``; in a whole
+    ``process``, what stdout still holds is dropped unless the input was bad."""
     try:
         print(line, file=sys.stderr)
     except OSError:
         pass
-    if code != 2:
+    if process and code != 2:
         # Whatever stdout still holds cannot be written: do not fail again at exit.
         try:
-            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            os.dup2(os.open(os.devnull, os.O_WRONLY), 1)
         except OSError:
             pass
     return code

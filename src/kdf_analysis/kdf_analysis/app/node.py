@@ -7,6 +7,13 @@ NODES = {
     'analysis': ('kdf_analysis.nodes.analysis_node', 'AnalysisNode'),
     'replay': ('kdf_analysis.nodes.replay_node', 'ReplayNode'),
 }
+# name: (ROS node name, module of its PARAMETERS list)
+SPECS = {
+    'sim': ('kdf_sim', 'kdf_sim.runtime.parameters'),
+    'control': ('kdf_control', 'kdf_control.supervision.parameters'),
+    'analysis': ('kdf_analysis', 'kdf_analysis.nodes.analysis_node'),
+    'replay': ('kdf_replay', 'kdf_analysis.nodes.replay_node'),
+}
 
 
 def add_parser(commands):
@@ -18,9 +25,28 @@ def add_parser(commands):
     return parser
 
 
+def node_parameters(*names, extra=None):
+    """{ROS node name: its parameter names} of the kdf nodes ``names`` (sim, control, analysis,
+    replay), with ``extra`` nodes ({name: parameter names}) besides."""
+    import importlib
+    nodes = dict(extra or {})
+    for name in names:
+        node, module = SPECS[name]
+        nodes[node] = [spec.name for spec in importlib.import_module(module).PARAMETERS]
+    return nodes
+
+
+def check_ros(ros, *names, extra=None, program='kdf'):
+    """The ROS arguments ``ros`` checked before any work, against the nodes ``names`` of the
+    process (``kdf_sim.ros.arguments.check``): InputError naming the first bad one."""
+    from kdf_sim.ros.arguments import check
+    return check(ros, node_parameters(*names, extra=extra), program)
+
+
 def main(args, ros):
     import importlib
 
     from kdf_sim.ros.spin import run_node
+    check_ros(ros, args.name, program=f'kdf-{args.name}')
     module, name = NODES[args.name]
     return run_node(getattr(importlib.import_module(module), name), [f'kdf-{args.name}'] + ros)

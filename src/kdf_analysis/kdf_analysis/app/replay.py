@@ -31,9 +31,11 @@ def add_parser(commands):
 def main(args, ros):
     from rclpy.parameter import Parameter
 
+    from kdf_analysis.app.node import check_ros
     from kdf_analysis.bags.reader import bag_topics
     from kdf_analysis.nodes.replay_node import ReplayNode, message_class
     from kdf_sim.ros.spin import run_node
+    check_ros(ros, 'replay', program='kdf-replay')
     in_range('--rate', args.rate, 0.0, 1000.0)
     in_range('--clock-rate', args.clock_rate, 1.0, 1e6)
     # The bag is checked before ROS starts: a broken one is one line and exit 2.

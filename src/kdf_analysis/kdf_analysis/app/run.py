@@ -1,7 +1,5 @@
 """``kdf run``: the main job, the graph (sim, control, analysis) on a full-load run-up with the
 KDF scheduled by the controller against the same run-up with e = 0."""
-import json
-
 from kdf_sim.common.config import load_config
 
 
@@ -27,15 +25,23 @@ def add_parser(commands):
 
 
 def main(args, ros):
+    from kdf_analysis.app.node import check_ros
     from kdf_analysis.graph import runup
+    from kdf_sim.common.outputs import dumps
     from kdf_sim.models.profile import scenario_from_config
     scenario = scenario_from_config(load_config(args.config)) if args.config else None
+    # Before any work (the table takes seconds): the nodes of the graph and their parameters.
+    check_ros(ros, 'sim', 'control', 'analysis', extra={'kdf_run_monitor': []})
     code, summary = runup.main_job(['kdf'] + ros, args.out, scenario, args.table,
-                                   not args.no_baseline, not args.no_progress)
+                                   not args.no_baseline, not args.no_progress, args.config)
     if code:
         return code
+    if summary.get('interrupted'):
+        import sys
+        print(f"kdf run: interrupted at {summary['sim_time_s']:.3f} s of sim time: the figures "
+              'cover the run up to there', file=sys.stderr)
     if args.json:
-        print(json.dumps(summary))
+        print(dumps(summary))
     else:
         print_summary(summary)
     return 0

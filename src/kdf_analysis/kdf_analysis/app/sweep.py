@@ -1,9 +1,13 @@
 """``kdf sweep``: the paper's Fig. 6, main-order vibration over speed for KDF, DMF and SMF (or,
 with ``--device none``, the vibratory torques of the 6-cylinder's crankshaft)."""
-import json
-
+from kdf_analysis.app.table import same_file, whole
+from kdf_sim.common.outputs import output_file
 from kdf_sim.common.progress import Progress
 from kdf_sim.common.validation import InputError, in_range
+
+# The work a sweep may ask for: steady states (speeds x devices x loads; 35 x 5 x 2 take 8 s,
+# this bound about four minutes on two cores).
+MAX_STEADY_STATES = 10_000
 
 
 def add_parser(commands):
@@ -45,11 +49,28 @@ def speed_grid(args, chain):
                                             else (800.0, 4000.0, 35))
     in_range('--speed-rpm START', start, 0.0, 20000.0, 'rpm', low_open=True)
     in_range('--speed-rpm STOP', stop, start, 20000.0, 'rpm', low_open=True)
-    return rpm_grid(start, stop, int(in_range('--speed-rpm COUNT', count, 2, 1000)))
+    return rpm_grid(start, stop, whole('--speed-rpm COUNT', count, 2, 1000))
+
+
+def check_work(speeds, devices, loads):
+    """InputError unless the sweep's steady states are within MAX_STEADY_STATES."""
+    work = len(speeds) * len(devices) * len(loads)
+    if work > MAX_STEADY_STATES:
+        raise InputError('--load, --device, --speed-rpm',
+                         f'{len(loads)} loads x {len(devices)} devices x {len(speeds)} speeds = '
+                         f'{work} steady states; at most {MAX_STEADY_STATES}')
+
+
+def check_outputs(args):
+    """--plot and --campbell, checked before any work: two files that can be written."""
+    plot = output_file(args.plot, '--plot')
+    if same_file(output_file(args.campbell, '--campbell'), plot):
+        raise InputError('--campbell', f'{args.campbell} is the --plot file itself')
 
 
 def main(args, ros):
     from kdf_analysis.plots import campbell_plot, chain_plot, sweep_plot
+    from kdf_sim.common.outputs import dumps
     from kdf_sim.dynamics import sweep
     from kdf_sim.models.engines import builtin_engine
     devices = args.device or list(sweep.DEVICES)
@@ -57,20 +78,26 @@ def main(args, ros):
     loads = args.load or ([1.0] if chain else [1.0, 0.5])
     for i, load in enumerate(loads):
         in_range(f'--load[{i}]', load, 0.0, 1.0)
-    workers = int(in_range('--workers', args.workers, 1, 64))
+    if chain and len(loads) > 1:
+        raise InputError('--load', 'the crankshaft check (--device none) takes one load')
+    workers = whole('--workers', args.workers, 1, 64)
     if not chain and 'none' in devices:
         raise InputError('--device', 'none (the crankshaft check) runs alone')
     speeds = speed_grid(args, chain)
+    check_work(speeds, devices, loads)
+    check_outputs(args)
     bar = Progress('kdf sweep', 1, 'runs', enabled=not args.no_progress)
-    if chain:
-        result = sweep.chain_sweep(args.engine, speeds, loads[0], workers, bar.update)
-        chain_plot(result, args.plot)
-    else:
-        lookup = table_lookup(args, speeds, workers)
-        result = sweep.sweep(args.engine, speeds, loads, lookup, devices, workers, bar.update)
-        result['shape'] = sweep.shape_checks(result)
-        sweep_plot(result, args.plot)
-    bar.close()
+    try:
+        if chain:
+            result = sweep.chain_sweep(args.engine, speeds, loads[0], workers, bar.update)
+        else:
+            lookup = table_lookup(args, speeds, workers)
+            result = sweep.sweep(args.engine, speeds, loads, lookup, devices, workers,
+                                 bar.update)
+            result['shape'] = sweep.shape_checks(result)
+    finally:
+        bar.close()
+    (chain_plot if chain else sweep_plot)(result, args.plot)
     result['plot'] = args.plot
     order = builtin_engine(args.engine).main_order
     campbell_plot([], [], [], f'{args.engine}, linear modes of the models', '-', args.campbell,
@@ -78,7 +105,7 @@ def main(args, ros):
                   modes=sweep.campbell_modes(result))
     result['campbell'] = args.campbell
     if args.json:
-        print(json.dumps(result))
+        print(dumps(result))
     else:
         print_result(result, chain, args)
     return 0

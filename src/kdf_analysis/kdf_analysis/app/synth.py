@@ -2,7 +2,9 @@
 from kdf_analysis.app.common import demand_source, design_from, emit
 from kdf_sim.common.config import check_sections, load_config, section
 from kdf_sim.common.units import RPM
-from kdf_sim.common.validation import InputError, in_range
+from kdf_sim.common.validation import InputError, integer, shown
+
+POINTS = (16, 10 ** 4)  # angles over the period (a fit of all parameters at 10^4: 6 s)
 
 
 def add_parser(commands):
@@ -30,24 +32,40 @@ def free_bounds(spec):
     bounds = {}
     for name, value in free.items():
         if not (isinstance(value, list) and len(value) == 2):
-            raise InputError(f'synth.free.{name}', 'must be [low, high]')
+            raise InputError(f'synth.free.{shown(name, quote=False)}', 'must be [low, high]')
         bounds[name] = (value[0], value[1])
     return bounds
+
+
+def read_synth(config: dict) -> dict:
+    """The checked inputs of a file's ``synth:`` section: ``torque`` (a function of the angle),
+    ``speed`` (rad/s), ``source``, ``design``, ``bounds`` ({name: (low, high)}), ``points``;
+    InputError naming the field otherwise."""
+    from kdf_control.scheduling.synthesis import checked_bounds
+    check_sections(config, {'synth'})
+    spec = section(config, 'synth', {'speed_rpm', 'torque', 'engine', 'load', 'design',
+                                     'overrides', 'free', 'points'}, required=('speed_rpm',))
+    torque, _, speed, source = demand_source(spec, 'synth')
+    from kdf_sim.models.designs import DESIGNS
+    engine = spec.get('engine')  # the default design: the engine's, else i3_1l0_turbo
+    design = design_from(spec, 'synth', engine if isinstance(engine, str) and engine in DESIGNS
+                         else 'i3_1l0_turbo')
+    try:
+        bounds = {name: checked_bounds(name, pair) for name, pair in free_bounds(spec).items()}
+    except InputError as error:
+        raise error.within('', 'synth') from None
+    return {'torque': torque, 'speed': speed, 'source': source, 'design': design,
+            'bounds': bounds, 'points': integer('synth.points', spec.get('points', 720), *POINTS)}
 
 
 def main(args, ros):
     import numpy as np
 
     from kdf_control.scheduling.synthesis import period_angles, synthesise
-    config = load_config(args.config)
-    check_sections(config, {'synth'})
-    spec = section(config, 'synth', {'speed_rpm', 'torque', 'engine', 'load', 'design',
-                                     'overrides', 'free', 'points'}, required=('speed_rpm',))
-    torque, _, speed, source = demand_source(spec, 'synth')
-    design = design_from(spec, 'synth', spec.get('engine', 'i3_1l0_turbo'))
-    bounds = free_bounds(spec)
-    points = int(in_range('synth.points', spec.get('points', 720), 16, 10 ** 6))
-    phi = period_angles(design, points)
+    spec = read_synth(load_config(args.config))
+    torque, speed, source, design, bounds = (spec[k] for k in ('torque', 'speed', 'source',
+                                                               'design', 'bounds'))
+    phi = period_angles(design, spec['points'])
     values = np.asarray(torque(phi), dtype=float)
     demand = values - values.mean()
     try:

@@ -1,10 +1,9 @@
 """``kdf table``: the lookup tables e(speed, load) and beta(speed, load) the controller reads."""
-from pathlib import Path
-
 from kdf_analysis.app.common import design_from, emit
 from kdf_sim.common.config import check_sections, load_config, section
+from kdf_sim.common.outputs import output_file
 from kdf_sim.common.progress import Progress
-from kdf_sim.common.validation import InputError, in_range
+from kdf_sim.common.validation import InputError, finite, in_range
 
 
 def add_parser(commands):
@@ -27,23 +26,51 @@ def add_parser(commands):
     return parser
 
 
+def whole(field, value, low, high):
+    """``value`` as an int within [low, high]; InputError unless it is a whole number."""
+    number = in_range(field, value, low, high)
+    if number != int(number):
+        raise InputError(field, f'must be a whole number, got {number:g}')
+    return int(number)
+
+
 def axis(spec, field, default):
     """An axis of the table section: a list of values, or {start, stop, count}."""
     import numpy as np
     value = spec.get(field, default)
+    where = f'table.{field}'
     if isinstance(value, dict):
         extra = set(value) - {'start', 'stop', 'count'}
         if extra or len(value) != 3:
-            raise InputError(f'table.{field}', 'must be a list of values or {start, stop, count}')
-        count = int(in_range(f'table.{field}.count', value['count'], 2, 10000))
-        return np.linspace(value['start'], value['stop'], count)
+            raise InputError(where, 'must be a list of values or {start, stop, count}')
+        count = whole(f'{where}.count', value['count'], 2, 10000)
+        return np.linspace(finite(f'{where}.start', value['start']),
+                           finite(f'{where}.stop', value['stop']), count)
     if not isinstance(value, list):
-        raise InputError(f'table.{field}', 'must be a list of values or {start, stop, count}')
-    return np.asarray(value, dtype=float)
+        raise InputError(where, 'must be a list of values or {start, stop, count}')
+    if value and isinstance(value[0], list):
+        raise InputError(where, 'must be a list of numbers, not of lists')
+    return np.asarray([finite(f'{where}[{i}]', v) for i, v in enumerate(value)], dtype=float)
+
+
+def outputs(args):
+    """The table's and the plot's paths, checked before any work (--output, --plot)."""
+    from pathlib import Path
+    output = output_file(args.output, '--output')
+    plot = args.plot or str(Path(args.output).with_suffix('.png'))
+    if same_file(output_file(plot, '--plot'), output):
+        raise InputError('--plot', f'{plot} is the table file itself (--output)')
+    return output, plot
+
+
+def same_file(a, b):
+    """Whether the paths ``a`` and ``b`` name one regular file (two outputs may both go to a
+    device such as /dev/null)."""
+    return a.resolve() == b.resolve() and not (a.is_char_device() or a.is_fifo())
 
 
 def main(args, ros):
-    from kdf_control.scheduling.table import build_table, write_table
+    from kdf_control.scheduling.table import build_table, check_size, write_table
     config = load_config(args.config) if args.config else {}
     check_sections(config, {'table'})
     spec = section(config, 'table', {'design', 'overrides', 'speed_rpm', 'load', 'points',
@@ -53,17 +80,25 @@ def main(args, ros):
     design = design_from(spec, 'table', 'i3_1l0_turbo')
     speeds = axis(spec, 'speed_rpm', {'start': 600.0, 'stop': 4000.0, 'count': 30})
     loads = axis(spec, 'load', {'start': 0.0, 'stop': 1.0, 'count': 11})
-    workers = int(in_range('workers', args.workers or spec.get('workers', 2), 1, 64))
-    points = int(in_range('table.points', spec.get('points', 360), 16, 10 ** 5))
+    if args.workers is not None:
+        workers = whole('--workers', args.workers, 1, 64)
+    else:
+        workers = whole('table.workers', spec.get('workers', 2), 1, 64)
+    points = whole('table.points', spec.get('points', 360), 16, 10 ** 5)
+    try:
+        check_size(len(speeds), len(loads), points)
+    except InputError as error:
+        raise error.within('', 'table') from None
+    output, plot = outputs(args)
+    from kdf_analysis.plots import table_plot
     bar = Progress('kdf table', len(speeds), 'speeds', enabled=not args.no_progress)
     try:
         result = build_table(design, speeds, loads, points, workers, progress=bar.update)
     except InputError as error:
         raise error.within('', 'table') from None
-    bar.close()
-    write_table(result, args.output)
-    plot = args.plot or str(Path(args.output).with_suffix('.png'))
-    from kdf_analysis.plots import table_plot
+    finally:
+        bar.close()
+    write_table(result, output)
     table_plot(result, plot)
     unsaturated = ~result.saturated
     emit({

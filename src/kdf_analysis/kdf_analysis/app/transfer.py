@@ -3,7 +3,7 @@
 from kdf_analysis.app.common import demand_source, emit
 from kdf_sim.common.config import check_sections, load_config, section
 from kdf_sim.common.units import RPM
-from kdf_sim.common.validation import InputError
+from kdf_sim.common.validation import InputError, in_range, integer
 
 
 def add_parser(commands):
@@ -21,16 +21,31 @@ def add_parser(commands):
     return parser
 
 
-def main(args, ros):
-    from kdf_sim.models.transfer import ideal_transfer
-    config = load_config(args.config)
+def read_transfer(config: dict) -> dict:
+    """The checked inputs of a file's ``transfer:`` section, by the names of
+    ``ideal_transfer``'s arguments (``torque`` a function of the angle, ``speed`` in rad/s),
+    and ``source`` (what the torque is); InputError naming the field otherwise."""
+    from kdf_sim.models.transfer import INERTIA, PERIOD, POINTS
     check_sections(config, {'transfer'})
     spec = section(config, 'transfer', {'inertia', 'speed_rpm', 'period', 'torque', 'engine',
                                         'load', 'points'}, required=('inertia', 'speed_rpm'))
     torque, own_period, speed, source = demand_source(spec, 'transfer')
+    if 'period' not in spec and not PERIOD[0] <= own_period <= PERIOD[1]:
+        raise InputError('transfer.torque.harmonics', f'the orders repeat only every '
+                         f'{own_period:g} rad (2 pi over their greatest common divisor), '
+                         f'beyond [{PERIOD[0]:g}, {PERIOD[1]:g}] rad: give transfer.period')
+    return {'torque': torque, 'speed': speed, 'source': source,
+            'inertia': in_range('transfer.inertia', spec['inertia'], *INERTIA, 'kg m^2'),
+            'period': in_range('transfer.period', spec.get('period', own_period), *PERIOD, 'rad'),
+            'points': integer('transfer.points', spec.get('points', 10001), *POINTS)}
+
+
+def main(args, ros):
+    from kdf_sim.models.transfer import ideal_transfer
+    spec = read_transfer(load_config(args.config))
+    source = spec.pop('source')
     try:
-        t = ideal_transfer(torque, spec['inertia'], speed, spec.get('period', own_period),
-                           spec.get('points', 10001))
+        t = ideal_transfer(**spec)
     except InputError as error:
         raise error.within('', 'transfer') from None
     result = {
@@ -41,7 +56,7 @@ def main(args, ros):
         'dpsi_min': float(t.dpsi.min()) if t.feasible else None,
         'dpsi_max': float(t.dpsi.max()) if t.feasible else None,
         'period_rad': t.period,
-        'speed_rpm': speed / RPM,
+        'speed_rpm': spec['speed'] / RPM,
         'inertia_kg_m2': t.inertia,
         'torque_source': source,
         'mean_removed_nm': t.mean_removed,

@@ -1,11 +1,11 @@
 """``kdf validate-rig BAG``: the paper's Fig. 9 for a rig recording, model against
 measurement."""
-import json
+import contextlib
 from pathlib import Path
 
 from kdf_analysis.app.common import load_rig, read_recording
 from kdf_sim.common.units import RPM
-from kdf_sim.common.validation import in_range
+from kdf_sim.common.validation import InputError, in_range
 
 
 def add_parser(commands):
@@ -29,17 +29,34 @@ def add_parser(commands):
 
 def main(args, ros):
     from kdf_analysis.plots import rig_validation_plot
+    from kdf_sim.common.outputs import dumps, output_file, output_folder, write_file
+    from kdf_sim.rig.model import Diverged
+    trace_length = in_range('--trace-length', args.trace_length, 0.01, 100.0, 's')
     rig = load_rig(args.params)
-    rec = read_recording(args, 'kdf validate-rig')
-    result = comparison(rec, rig, in_range('--trace-length', args.trace_length, 0.01, 100.0, 's'))
-    result = {'bag': str(args.bag), 'parameters': args.params or 'built-in', **result}
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / 'fig9.json').write_text(json.dumps(result))
-    rig_validation_plot(result, out / 'fig9.png')
+    new = not Path(args.out).exists()
+    out = output_folder(args.out, '--out')
+    try:
+        for name in ('fig9.json', 'fig9.png'):
+            output_file(out / name, '--out')
+        rec = read_recording(args, 'kdf validate-rig')
+        try:
+            result = comparison(rec, rig, trace_length)
+        except Diverged as error:
+            raise InputError('--params', f'the rig model diverges with these parameters at '
+                                         f't = {error.time:.4g} s (step {error.step:.3g} s)'
+                             ) from None
+        result = {'bag': str(args.bag), 'parameters': args.params or 'built-in', **result}
+        text = dumps(result)
+        write_file(out / 'fig9.json', lambda stream: stream.write(text))
+        rig_validation_plot(result, out / 'fig9.png')
+    except BaseException:
+        if new:  # the folder made for this run, left empty: nothing of it stays
+            with contextlib.suppress(OSError):
+                out.rmdir()
+        raise
     result['files'] = [str(out / 'fig9.json'), str(out / 'fig9.png')]
     if args.json:
-        print(json.dumps(result))
+        print(dumps(result))
     else:
         trace = result['trace']
         print(f"(a) torque at {trace['speed_rpm']:.0f} rpm, "
@@ -71,18 +88,18 @@ def comparison(rec, rig, trace_length):
     _, model_cuts = compared.model_features(signals)
     modes = rig_modes(rig.with_values(eccentricity=rec.eccentricity, phase=rec.phase),
                       float(np.median(d['carrier_speed'])) / RPM)
-    first = float(modes.eigenfrequencies_hz[0])
+    first = modes.coupling_hz
     measured = d['torque_sensor_torque'][window]
     return {
         'trace': {'speed_rpm': float(np.mean(d['carrier_speed'][window]) / RPM),
                   'eccentricity': rec.eccentricity, 'time_s': d['time'][window].tolist(),
                   'measured': measured.tolist(), 'simulated': model_trace.tolist(),
-                  'correlation': float(np.corrcoef(measured, model_trace)[0, 1])},
+                  'correlation': rig_fit.correlation(measured, model_trace)},
         'orders': [{'order': k, 'speed_rpm': compared.speed.tolist(),
                     'measured': compared.amplitudes[:, j].tolist(),
                     'simulated': model_cuts[:, j].tolist(),
-                    'correlation': float(np.corrcoef(compared.amplitudes[:, j],
-                                                     model_cuts[:, j])[0, 1])}
+                    'correlation': rig_fit.correlation(compared.amplitudes[:, j],
+                                                       model_cuts[:, j])}
                    for j, k in enumerate(rig_fit.CUT_ORDERS)],
         'eigenfrequency_hz': first,
         'resonance_speed_rpm': {f'{k:g}': 60.0 * first / k for k in rig_fit.CUT_ORDERS},

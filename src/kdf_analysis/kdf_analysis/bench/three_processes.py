@@ -1,6 +1,8 @@
 """The benchmarks of the graph as three processes (``kdf node sim|control|analysis``, the way a
 rig runs it) and the soak: the figures the nodes log when they stop, the CPU time and the
 memory of each process."""
+import contextlib
+import ctypes
 import math
 import re
 import resource
@@ -21,6 +23,8 @@ LOG_FIGURES = {
     'held': r'(\d+) held for the actuators',
 }
 NAMES = ('sim', 'control', 'analysis')
+PR_SET_PDEATHSIG = 1  # prctl(2)
+STOP_TIMEOUT = 1.5  # s a node process has to stop on SIGINT before it is killed
 
 
 def bench_graph_processes(quick):
@@ -52,11 +56,12 @@ def soak(seconds, progress=None, out='kdf-soak'):
     and from the middle to the end (a leak grows in both halves; a warm-up only in the first).
     Writes the resident memory over time to OUT.csv and OUT.png."""
     from kdf_analysis.plots import memory_plot
+    from kdf_sim.common.outputs import written
     run = graph_processes(1000, 1.0, seconds, progress)
     rows = graph_rows(f'soak {seconds:g} s, graph 1 kHz three processes paced 1x', run, '0',
                       '>= 1')
     samples = run['rss']
-    with open(f'{out}.csv', 'w', encoding='utf-8') as stream:
+    with written(f'{out}.csv', 'w') as stream:
         stream.write('time_s,' + ','.join(f'{name}_rss_mb' for name in NAMES) + '\n')
         for t, rss in samples:
             stream.write(f'{t:.1f},' + ','.join(f'{rss[name]:.2f}' for name in NAMES) + '\n')
@@ -99,17 +104,30 @@ def graph_rows(label, run, lost_target, pace_target):
 def graph_processes(rate, pace, duration, progress=None, control_rate=0):
     """Runs ``kdf node control``, ``kdf node analysis`` and a ``kdf node sim`` of ``duration`` s
     at ``rate`` Hz (paced at ``pace``, 0 unpaced) that waits for the other two; returns the
-    nodes' logged figures, losses per consumer, CPU s, peak and sampled resident memory (MB)."""
+    nodes' logged figures, losses per consumer, CPU s, peak and sampled resident memory (MB).
+    Interrupted (Ctrl-C, SIGTERM, an error), it stops the three processes before it goes on."""
     env = graph_env()
     kdf = [sys.executable, '-m', 'kdf_analysis.app', 'node']
-    listeners = {name: subprocess.Popen(kdf + [name], env=env, stderr=subprocess.PIPE, text=True)
-                 for name in ('control', 'analysis')}
-    sim = subprocess.Popen(kdf + ['sim', '--ros-args', '-p', f'publish_rate:={rate:.1f}', '-p',
-                                  f'duration:={duration}', '-p', f'real_time_factor:={pace}',
-                                  '-p', f'control_rate:={control_rate:.1f}', '-p',
-                                  'wait_subscribers:=1.0'],
-                           env=env, stderr=subprocess.PIPE, text=True)
-    processes = {'sim': sim, **listeners}
+    processes = {}
+    try:
+        for name in ('control', 'analysis'):
+            processes[name] = subprocess.Popen(kdf + [name], env=env, stderr=subprocess.PIPE,
+                                               text=True, preexec_fn=_die_with_parent)
+        processes = {'sim': subprocess.Popen(
+            kdf + ['sim', '--ros-args', '-p', f'publish_rate:={rate:.1f}', '-p',
+                   f'duration:={duration}', '-p', f'real_time_factor:={pace}', '-p',
+                   f'control_rate:={control_rate:.1f}', '-p', 'wait_subscribers:=1.0'],
+            env=env, stderr=subprocess.PIPE, text=True, preexec_fn=_die_with_parent),
+            **processes}
+        return _measure(processes, duration, progress)
+    except BaseException:
+        stop_processes(processes.values())
+        raise
+
+
+def _measure(processes, duration, progress):
+    """The figures of ``graph_processes`` while its processes run, and after they stop."""
+    sim = processes['sim']
     peak = {name: 0.0 for name in processes}
     rss, begun = [], time.monotonic()
     started = _children_cpu()
@@ -138,6 +156,35 @@ def graph_processes(rate, pace, duration, progress=None, control_rate=0):
             'answered': figures.get('controls', 0.0) - figures.get('held', 0.0)}
     lost = {k: sent[k] - figures.get(k, 0.0) for k in sent}
     return {'figures': figures, 'lost': lost, 'cpu': cpu, 'peak': peak, 'rss': rss}
+
+
+def _die_with_parent():
+    """In a node process before it starts (Linux): SIGTERM, on which a node stops cleanly,
+    when the bench that started it dies without stopping it (SIGKILL)."""
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+
+
+def stop_processes(processes, timeout=STOP_TIMEOUT):
+    """Stops the node processes: SIGINT (a node stops cleanly on it), SIGKILL for any still
+    running after ``timeout`` s; each is reaped."""
+    processes = list(processes)
+    for process in processes:
+        if process.poll() is None:
+            with contextlib.suppress(OSError):
+                process.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + timeout
+    for process in processes:
+        try:
+            process.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            with contextlib.suppress(OSError):
+                process.kill()
+            process.wait()
+        for stream in (process.stdout, process.stderr):
+            if stream is not None:
+                with contextlib.suppress(OSError):
+                    stream.close()
 
 
 def log_figures(logs):

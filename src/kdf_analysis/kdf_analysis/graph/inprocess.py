@@ -1,7 +1,9 @@
 """The whole kdf graph in one process: sim, controller and analysis nodes on one
 executor, plus a monitor that collects what the graph publishes for the run summary."""
 import math
+import os
 import time
+from collections import Counter
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
@@ -11,6 +13,7 @@ from sensor_msgs.msg import JointState
 from kdf_analysis.nodes.analysis_node import AnalysisNode
 from kdf_control.nodes.control_node import ControlNode
 from kdf_msgs.msg import ActuatorCommand, ActuatorState, DrivetrainTorques, EngineState, OrderTrack
+from kdf_sim.common.outputs import ResourceError
 from kdf_sim.common.progress import Progress
 from kdf_sim.common.units import RPM
 from kdf_sim.nodes.sim_node import SimNode
@@ -25,6 +28,11 @@ BUILTIN_SCENARIO = {
     'profile.load': [1.0, 1.0, 1.0],
     'duration': 11.0,
 }
+
+# Topics every node of any graph shares (or, for /diagnostics, that other programs may well
+# publish on without disturbing the run): no check of their publishers.
+SHARED_TOPICS = ('/rosout', '/parameter_events', '/diagnostics')
+CHECK_PERIOD = 0.5  # s of wall time between looks for another graph's publishers
 
 TOPICS = {
     '/clock': Clock, 'joint_states': JointState, 'engine_state': EngineState,
@@ -66,7 +74,7 @@ def run(args, defaults=None, control=(), progress=True, label='kdf run'):
     the controller must take (they win over the command line)."""
     defaults = BUILTIN_SCENARIO if defaults is None else defaults
     started = time.monotonic()
-    bar = []
+    bar, disturbed, next_check = [], [], [started + CHECK_PERIOD]
 
     def build():
         sim = SimNode(defaults=defaults)
@@ -76,17 +84,59 @@ def run(args, defaults=None, control=(), progress=True, label='kdf run'):
 
     def finish(nodes, interrupted):
         bar[0].close()
+        found = received_more_than_sent(*nodes)
+        if found and not interrupted and not disturbed:
+            disturbed.append(found)
         return summarise(nodes, time.monotonic() - started, interrupted)
 
     def tick(nodes):
         bar[0].update(nodes[0].steps * nodes[0].period_ns * 1e-9)
+        if time.monotonic() >= next_check[0] and not disturbed:
+            next_check[0] = time.monotonic() + CHECK_PERIOD
+            found = foreign_publishers(nodes)
+            if found:
+                disturbed.append(found)
 
-    return spin(build, args, done=lambda nodes: nodes[0].finished, tick=tick, finish=finish)
+    code, summary = spin(build, args, done=lambda nodes: nodes[0].finished or bool(disturbed),
+                         tick=tick, finish=finish)
+    if disturbed:
+        domain = os.environ.get('ROS_DOMAIN_ID', '0')
+        raise ResourceError(f'{label}: another ROS graph on this machine (ROS domain {domain}) '
+                            f'publishes into this one: {disturbed[0]}; its results would mix '
+                            'with this run\'s, so it stopped (give the other graph or this run '
+                            'a ROS_DOMAIN_ID of its own)')
+    return code, summary
+
+
+def foreign_publishers(nodes):
+    """What shows another graph on the domain: a topic the nodes take in that has more
+    publishers than the nodes' own (None if there is none)."""
+    own = Counter(p.topic_name for node in nodes for p in node.publishers)
+    heard = {s.topic_name for node in nodes for s in node.subscriptions} - set(SHARED_TOPICS)
+    for topic in sorted(heard):
+        extra = nodes[0].count_publishers(topic) - own[topic]
+        if extra > 0:
+            return f'{topic} has {extra} publisher{"s" if extra > 1 else ""} outside this run'
+    return None
+
+
+def received_more_than_sent(sim, control, analysis, monitor):
+    """What shows another graph's messages among the nodes' own after a run: a node that took
+    in more of a topic than the graph sent on it (None if none did)."""
+    counts = (('joint_states', analysis.received, sim.published),
+              ('engine_state', control.received_inputs, sim.controls),
+              ('actuator_command', sim.commands_received, control.commands_published),
+              ('order_tracks', monitor.counts['order_tracks'], analysis.tracks))
+    for topic, received, sent in counts:
+        if received > sent:
+            return f'{received} messages on {topic} were received, {sent} sent in this run'
+    return None
 
 
 def summarise(nodes, wall_time, interrupted):
     sim, control, analysis, monitor = nodes
     sim_time = sim.steps * sim.period_ns * 1e-9
+
     main_order = float(analysis.tracker.orders[0])
     speed_rpm, amplitude_rpm, times = [], [], []
     for track in monitor.tracks:

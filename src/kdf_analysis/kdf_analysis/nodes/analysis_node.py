@@ -1,21 +1,23 @@
 """Analysis node: live order tracking of one joint signal of ``joint_states``, published
 on ``order_tracks`` once per completed angle window. The signal is picked and its angle
 unwrapped by ``kdf_analysis.orders.joints``, tracked by ``kdf_analysis.orders.tracker``."""
-import math
-
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from kdf_analysis.orders.joints import UNITS, JointPick, Unwrap
-from kdf_analysis.orders.tracker import OrderTracker, SpeedAngle
+from kdf_analysis.orders.joints import INVALID_SAMPLE, UNITS, JointPick, JointSamples, Outcome
+from kdf_analysis.orders.tracker import OrderTracker
 from kdf_msgs.msg import OrderTrack
 from kdf_sim.common.parameters import ParameterSpec
 from kdf_sim.common.units import CYCLE, REVOLUTION, RPM
-from kdf_sim.common.validation import InputError
+from kdf_sim.common.validation import InputError, shown
 from kdf_sim.ros.messages import OK, WARN, diagnostic, stamp_ns, time_msg
 from kdf_sim.ros.parameters import declare, watch
 from kdf_sim.ros.spin import node_main
+
+# The earliest and the latest builtin_interfaces/Time (ns).
+FIRST_STAMP_NS = -2 ** 31 * 1_000_000_000
+LAST_STAMP_NS = (2 ** 31 - 1) * 1_000_000_000 + 999_999_999
 
 PARAMETERS = [
     ParameterSpec('joint', 'crankshaft', 'Joint of joint_states whose signal is tracked',
@@ -53,19 +55,17 @@ class AnalysisNode(Node):
         self.angle_from_speed = p['angle_from_speed']
         self.min_speed = p['min_speed_rpm'] * RPM
         if self.field not in UNITS:
-            raise InputError('field', f'{self.field!r} is not one of {sorted(UNITS)}')
+            raise InputError('field', f'{shown(self.field)} is not one of {sorted(UNITS)}')
         window = p['window_angle']
         self.tracker = OrderTracker(list(p['orders']), window, min(p['hop_angle'], window))
-        self.pick = JointPick(self.joint, self.field, self.angle_joint, self.angle_from_speed)
-        self.speed_angle = SpeedAngle()
-        self.unwrap = Unwrap()
+        self.samples = JointSamples(JointPick(self.joint, self.field, self.angle_joint,
+                                              self.angle_from_speed), self.angle_from_speed)
         self.signal = f'joint_states/{self.joint}/{self.field}'
         self.received = 0
         self.tracks = 0
         self.skipped = 0
         self.invalid = 0
         self.slow = 0
-        self.last_stamp_ns = None
         # problem -> sim time of its last report (reports at most 1 Hz each)
         self.last_report_ns = {}
         watch(self, p, apply=self._apply_parameters)
@@ -80,39 +80,32 @@ class AnalysisNode(Node):
 
     def _on_joints(self, msg):
         self.received += 1
-        t_ns = stamp_ns(msg.header.stamp)
-        picked = self.pick.pick(msg)
-        if picked is None:
+        stamp = msg.header.stamp
+        outcome, sample = self.samples.take(msg, stamp.sec, stamp.nanosec)
+        if outcome is Outcome.MISSING:
             self.skipped += 1
-            self._report('missing', WARN, f'joint_states without {self.field} of {self.joint!r} '
-                                          f'and position of {self.angle_joint!r}: sample skipped',
-                         msg.header.stamp)
+            self._report('missing', WARN, f'joint_states without {self.field} of '
+                                          f'{shown(self.joint)} and position of '
+                                          f'{shown(self.angle_joint)}: sample skipped', stamp)
             return
-        value, angle = picked
-        if not (math.isfinite(value) and math.isfinite(angle)):
+        if outcome is Outcome.INVALID:
             self.invalid += 1
-            self._report('invalid', WARN, f'{self.signal}: a NaN or infinite sample skipped',
-                         msg.header.stamp)
+            self._report('invalid', WARN, f'{shown(self.signal, quote=False)}: a sample with '
+                                          f'{INVALID_SAMPLE} skipped', stamp)
             return
-        if self.angle_from_speed:
-            angle = self.speed_angle.feed_sample(t_ns * 1e-9, angle)
-        if self.last_stamp_ns is not None and t_ns < self.last_stamp_ns:
+        if outcome is Outcome.RESTARTED:
             self.last_report_ns.clear()
-            angle = self.unwrap.restart(angle)
-            self._report('jump', OK, 'time jumped back: tracking restarted', msg.header.stamp)
-        else:
-            angle = self.unwrap.unwrap(angle)
-        self.last_stamp_ns = t_ns
-        for estimate in self.tracker.feed_sample(t_ns * 1e-9, angle, float(value)):
+            self._report('jump', OK, 'time jumped back: tracking restarted', stamp)
+        for estimate in self.tracker.feed_sample(*sample):
             if not estimate.speed >= self.min_speed:
                 self.slow += 1
-                self._report('slow', WARN, f'{self.signal}: window at {estimate.speed / RPM:.0f} '
-                                           'rpm, below min_speed_rpm: not published',
-                             msg.header.stamp)
+                self._report('slow', WARN, f'{shown(self.signal, quote=False)}: window at '
+                                           f'{estimate.speed / RPM:.0f} rpm, below min_speed_rpm: '
+                                           'not published', stamp)
                 continue
             self.track_pub.publish(self._message(estimate))
             self.tracks += 1
-        self._report('status', OK, 'tracking', msg.header.stamp)
+        self._report('status', OK, 'tracking', stamp)
 
     def _report(self, problem, level, message, stamp):
         """A diagnostic, at most once per second of sim time for each kind of problem (and
@@ -136,7 +129,10 @@ class AnalysisNode(Node):
         msg = OrderTrack(signal=self.signal, unit=UNITS[self.field], speed=e.speed,
                          window_angle=e.window_angle, window_duration=e.window_duration,
                          overall_level=e.overall_level)
-        msg.header.stamp = time_msg(round(e.time * 1e9))
+        # The window's centre lies within its samples' stamps, but as a float it may round
+        # past the first or last one a Time holds.
+        t_ns = min(max(round(e.time * 1e9), FIRST_STAMP_NS), LAST_STAMP_NS)
+        msg.header.stamp = time_msg(t_ns)
         msg.orders = e.orders.tolist()
         msg.amplitudes = e.amplitudes.tolist()
         msg.phases = e.phases.tolist()

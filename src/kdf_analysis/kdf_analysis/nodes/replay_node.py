@@ -36,7 +36,8 @@ PARAMETERS = [
                   '/clock messages per second of bag time (at most one per message)', 1.0, 1e6,
                   read_only=True),
     ParameterSpec('wait_subscribers', 0,
-                  'Start once every replayed topic has this many subscribers', read_only=True),
+                  'Start once every replayed topic has this many subscribers', 0, 100,
+                  read_only=True),
 ]
 
 

@@ -5,7 +5,13 @@ The signal is taken as piecewise linear between its samples, and each window's F
 coefficients are integrated exactly over shaft angle from the window's exact start to
 its exact end (edges interpolated), so orders that are multiples of 2 pi / window are
 orthogonal and strong neighbours do not leak in. The component of order k is
-``amplitude * cos(k * angle + phase)`` with ``angle`` the unwrapped shaft angle (rad)."""
+``amplitude * cos(k * angle + phase)`` with ``angle`` the unwrapped shaft angle (rad).
+
+Any finite input gives an estimate: a window's values are scaled by a power of two before
+its sums (exact), so values up to about 1e307 neither overflow nor lose precision; only
+beyond that can an estimate be NaN or infinite (the ``kdf orders`` output shows it as null).
+A window's sums run in blocks of about a million terms, so memory stays bounded however many
+samples a window holds."""
 import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -15,6 +21,11 @@ from numpy.typing import ArrayLike
 
 from kdf_sim.common.units import CYCLE
 from kdf_sim.common.validation import InputError, in_range, positive
+
+# A sample whose angle is beyond this (rad; 1.6e11 revolutions, 30 years at 10000 rpm) is
+# skipped as a NaN one is: there, a hop of 0.1 rad would be below the angle's resolution.
+MAX_ANGLE = 1e12
+BLOCK = 1 << 20  # terms (orders x segments) of a window's sums at a time
 
 
 @dataclass
@@ -60,7 +71,8 @@ class OrderTracker:
 
     def feed(self, time: ArrayLike, angle: ArrayLike, value: ArrayLike) -> list[OrderEstimate]:
         """Adds samples (scalars or arrays of equal length); returns the estimates of the
-        windows they complete. Samples whose value or angle is not finite are skipped;
+        windows they complete. Samples whose value or angle is not finite (or the angle
+        beyond +-MAX_ANGLE) are skipped;
         a sample going back in time or in angle, or one more than a window of angle
         after the previous one (a gap), restarts the tracking."""
         t = np.atleast_1d(np.asarray(time, dtype=float))
@@ -81,6 +93,8 @@ class OrderTracker:
 
     def _push(self, ti, ai, xi):
         """Stores one sample; True if it completes a window."""
+        if not -MAX_ANGLE <= ai <= MAX_ANGLE:
+            return False
         if self._t and (ti <= self._t[-1] or ai < self._a[-1]
                         or ai - self._a[-1] > self.window_angle):
             self.reset()
@@ -147,22 +161,67 @@ class SpeedAngle:
 
 
 def _clip(t, a, x, start, end):
-    """The samples over [start, end] with exact edges: signal and time interpolated there."""
+    """The samples over [start, end] with exact edges: signal and time interpolated there;
+    the signal divided by its ``_scale``, which is returned too."""
     i0 = int(np.searchsorted(a, start, side='right')) - 1
     i1 = int(np.searchsorted(a, end, side='left'))
     angles = a[i0:i1 + 1].copy()
     values = x[i0:i1 + 1].copy()
     times = t[i0:i1 + 1].copy()
+    scale = _scale(values)
+    if scale != 1.0:
+        values /= scale
     values[0], values[-1] = np.interp([start, end], angles, values)
     times[0], times[-1] = np.interp([start, end], angles, times)
     angles[0], angles[-1] = start, end
-    return angles, values, times
+    return angles, values, times, scale
+
+
+def _scale(values):
+    """A power of two near the largest magnitude of ``values`` where that is far from 1
+    (beyond 1e-100 .. 1e100), else 1: dividing by it is exact and keeps every square and
+    sum of the window finite."""
+    peak = float(np.max(np.abs(values))) if values.size else 0.0
+    if peak == 0.0 or 1e-100 <= peak <= 1e100 or not math.isfinite(peak):
+        return 1.0
+    return math.ldexp(1.0, math.frexp(peak)[1] - 1)  # values / scale in [-2, 2)
 
 
 def window_mean(t: np.ndarray, a: np.ndarray, x: np.ndarray, start: float, end: float) -> float:
     """Mean over shaft angle of the piecewise-linear signal over [start, end]."""
-    angles, values, _ = _clip(t, a, x, start, end)
-    return float(np.sum(0.5 * (values[1:] + values[:-1]) * np.diff(angles)) / (end - start))
+    angles, values, _, scale = _clip(t, a, x, start, end)
+    return float(np.sum(0.5 * (values[1:] + values[:-1]) * np.diff(angles)) / (end - start)
+                 ) * scale
+
+
+def _blocks(size, orders):
+    """Slices of ``size`` segments, each with at most about BLOCK terms for ``orders``."""
+    step = max(1, BLOCK // max(orders.size, 1))
+    return [slice(i, i + step) for i in range(0, max(size, 1), step)]
+
+
+def _coefficients(a0, h, x0, slope, orders):
+    """The integral of each segment's line times exp(-i k theta), summed per order."""
+    k = orders[:, None]
+    total = None
+    for part in _blocks(a0.size, orders):
+        e0 = np.exp(-1j * k * a0[part])
+        e1 = np.exp(-1j * k * (a0[part] + h[part]))
+        # Integral of (x0 + slope (theta - a0)) exp(-i k theta) over each segment, exact.
+        segment = (x0[part] * (e1 - e0) * 1j / k
+                   + slope[part] * (h[part] * e1 * 1j / k + (e1 - e0) / k ** 2))
+        total = segment.sum(axis=1) if total is None else total + segment.sum(axis=1)
+    return total
+
+
+def _residual_power(a, x, mean, coefficients, orders):
+    """The sum of squares of the samples (``a``, ``x``) less the fitted orders and mean."""
+    total = 0.0
+    for part in _blocks(a.size, orders):
+        fitted = mean + np.real(coefficients[:, None]
+                                * np.exp(1j * orders[:, None] * a[part])).sum(axis=0)
+        total += float(np.sum((x[part] - fitted) ** 2))
+    return total
 
 
 def window_orders(t: np.ndarray, a: np.ndarray, x: np.ndarray, start: float, end: float,
@@ -171,42 +230,39 @@ def window_orders(t: np.ndarray, a: np.ndarray, x: np.ndarray, start: float, end
     [``start``, ``end``]; the samples must cover the window. ``trend`` (signal unit per
     rad) is removed first, as a line through the window centre: a linear rise adds about
     ``2 trend / k`` to order ``k`` of a plain window."""
-    angles, values, times = _clip(t, a, x, start, end)
+    angles, values, times, scale = _clip(t, a, x, start, end)
     width = end - start
     centre = 0.5 * (start + end)
-    values = values - trend * (angles - centre)
-    h = np.diff(angles)
-    used = h > 0
-    a0, h = angles[:-1][used], h[used]
-    x0 = values[:-1][used]
-    slope = np.diff(values)[used] / h
-    k = orders[:, None]
-    e0 = np.exp(-1j * k * a0)
-    e1 = np.exp(-1j * k * (a0 + h))
-    # Integral of (x0 + slope (theta - a0)) exp(-i k theta) over each segment, exact.
-    segment = x0 * (e1 - e0) * 1j / k + slope * (h * e1 * 1j / k + (e1 - e0) / k ** 2)
-    coefficients = 2.0 / width * segment.sum(axis=1)
-    mean = np.sum((x0 + 0.5 * slope * h) * h) / width
-    amplitudes = np.abs(coefficients)
-    phases = np.angle(coefficients)
-    inside = (a >= start) & (a <= end)
-    fitted = mean + np.real(coefficients[:, None]
-                            * np.exp(1j * orders[:, None] * a[inside])).sum(axis=0)
-    residual = x[inside] - trend * (a[inside] - centre) - fitted
-    n = max(int(inside.sum()), 1)
-    sigma2 = float(np.mean(residual ** 2)) if inside.any() else math.nan
-    amplitude_sd = math.sqrt(2.0 * sigma2 / n)
+    trend = trend / scale
+    with np.errstate(over='ignore', invalid='ignore'):
+        values = values - trend * (angles - centre)
+        h = np.diff(angles)
+        used = h > 0
+        a0, h = angles[:-1][used], h[used]
+        x0 = values[:-1][used]
+        slope = np.diff(values)[used] / h
+        coefficients = 2.0 / width * _coefficients(a0, h, x0, slope, orders)
+        mean = np.sum((x0 + 0.5 * slope * h) * h) / width
+        inside = (a >= start) & (a <= end)
+        signal = x[inside] / scale if scale != 1.0 else x[inside]
+        residual = signal - trend * (a[inside] - centre)
+        n = max(int(inside.sum()), 1)
+        power = _residual_power(a[inside], residual, mean, coefficients, orders)
+        sigma2 = power / n if inside.any() else math.nan
+        amplitude_sd = math.sqrt(2.0 * sigma2 / n) * scale
+        fluctuation = np.sum(((x0 - mean) ** 2 + (x0 - mean) * slope * h
+                              + (slope * h) ** 2 / 3.0) * h) / width
+        amplitudes = np.abs(coefficients) * scale
     duration = times[-1] - times[0]
-    fluctuation = np.sum(((x0 - mean) ** 2 + (x0 - mean) * slope * h
-                          + (slope * h) ** 2 / 3.0) * h) / width
     return OrderEstimate(
         time=float(np.interp(centre, angles, times)), angle=centre,
         speed=width / duration if duration > 0 else math.nan,
         window_angle=width, window_duration=duration, orders=orders.copy(), amplitudes=amplitudes,
-        phases=phases, amplitude_uncertainties=np.full(orders.shape, amplitude_sd),
+        phases=np.angle(coefficients),
+        amplitude_uncertainties=np.full(orders.shape, amplitude_sd),
         # A phase is no better known than the whole circle: an absent order's is pi.
         phase_uncertainties=np.minimum(amplitude_sd / np.maximum(amplitudes, 1e-300), math.pi),
-        overall_level=math.sqrt(max(fluctuation, 0.0)))
+        overall_level=math.sqrt(max(fluctuation, 0.0)) * scale)
 
 
 def track(time: np.ndarray, angle: np.ndarray, value: np.ndarray, orders: Iterable[float],

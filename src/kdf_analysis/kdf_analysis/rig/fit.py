@@ -18,11 +18,12 @@ import numpy as np
 
 from kdf_analysis.orders.tracker import track
 from kdf_sim.common.units import CYCLE, RPM
-from kdf_sim.common.validation import InputError
+from kdf_sim.common.validation import InputError, integer, shown
 from kdf_sim.rig import model as R
 
 CUT_ORDERS = (1.5, 3.0)
 BINS = 180  # over 4 pi of carrier angle
+MAX_EVALUATIONS = 10_000  # model runs of one fit
 
 
 @dataclass
@@ -37,22 +38,25 @@ class Recording:
 
     @property
     def duration(self) -> float:
-        """The recording's length (s): from its first sample to a sample period after its
-        last."""
-        return float(self.data['time'][-1] - self.data['time'][0]) + 1.0 / self.sample_rate
+        """The recording's length (s): its samples' periods (from a period before its first
+        sample to its last), so that the model run as long has as many samples."""
+        return self.data['time'].size / self.sample_rate
 
 
 def recording(data: dict[str, np.ndarray]) -> Recording:
     """A Recording of ``read_rig_bag`` arrays; the set-point schedule from the recorded
     set-point, with breakpoints every 10 ms (it is piecewise linear)."""
     t = data['time'] - data['time'][0] + (data['time'][1] - data['time'][0])
-    rate = 1.0 / float(np.median(np.diff(data['time'])))
+    # Within the model's rates (read_rig_bag allows the rounding of the stamps).
+    rate = min(max(1.0 / float(np.median(np.diff(data['time']))), 10.0), 1e6)
     stride = max(1, int(round(rate * 0.01)))
     times = np.concatenate(([0.0], t[::stride], [t[-1]]))
     setpoint = np.concatenate(([data['speed_setpoint'][0]], data['speed_setpoint'][::stride],
                                [data['speed_setpoint'][-1]]))
+    # Within the model's speeds (read_rig_bag allows the rounding of a ramp's end).
+    setpoint = np.clip(setpoint / RPM, 30.0, 6000.0)
     return Recording(data=dict(data, time=t),
-                     schedule=R.SpeedSchedule(times.tolist(), (setpoint / RPM).tolist()),
+                     schedule=R.SpeedSchedule(times.tolist(), setpoint.tolist()),
                      eccentricity=float(np.median(data['eccentricity'])),
                      phase=float(np.median(data['phase'])), sample_rate=rate)
 
@@ -121,13 +125,19 @@ class Comparison:
         self.trace_scale = float(np.sqrt(np.mean(self.trace ** 2)) * math.sqrt(self.trace.size))
         self.cut_scale = float(np.sqrt(np.mean(self.amplitudes ** 2))
                                * math.sqrt(self.amplitudes.size))
+        for part, size in (('hold', self.trace_scale), ('ramp', self.cut_scale)):
+            if not size > 0.0:
+                raise InputError('/rig/measurements.torque_sensor_torque',
+                                 f'is zero over the {part} of the recording: nothing to fit')
+        self.size = self.trace.size + self.amplitudes.size
 
     def model_features(self, signals: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """The model's trace, and its cuts at the measured windows' speeds [window, order]."""
         trace, speed, amplitudes = features(signals['time'], signals['carrier_angle'],
                                             signals['torque_sensor'],
                                             self.mask[:signals['time'].size])
-        matched = np.column_stack([np.interp(self.speed, speed, amplitudes[:, j])
+        order = np.argsort(speed, kind='stable')  # a ramp down: np.interp needs rising speeds
+        matched = np.column_stack([np.interp(self.speed, speed[order], amplitudes[order, j])
                                    for j in range(len(CUT_ORDERS))])
         return trace, matched
 
@@ -145,62 +155,190 @@ class Comparison:
         model = np.interp(d['carrier_angle'][self.mask], signals['carrier_angle'],
                           signals['torque_sensor'])
         trace, amplitudes = self.model_features(signals)
-        result = {'torque_trace': float(np.corrcoef(measured, model)[0, 1]),
-                  'synchronous_average': float(np.corrcoef(self.trace, trace)[0, 1])}
+        result = {'torque_trace': correlation(measured, model),
+                  'synchronous_average': correlation(self.trace, trace)}
         for j, k in enumerate(CUT_ORDERS):
-            result[f'order_{k:g}'] = float(np.corrcoef(self.amplitudes[:, j],
-                                                       amplitudes[:, j])[0, 1])
+            result[f'order_{k:g}'] = correlation(self.amplitudes[:, j], amplitudes[:, j])
         return result
+
+
+def correlation(a: np.ndarray, b: np.ndarray) -> float:
+    """Pearson's correlation of ``a`` and ``b``; NaN (without a warning) where one of them is
+    constant or empty."""
+    if a.size < 2 or np.ptp(a) == 0.0 or np.ptp(b) == 0.0:
+        return math.nan
+    with np.errstate(all='ignore'):
+        return float(np.corrcoef(a, b)[0, 1])
+
+
+class _Budget(Exception):
+    """The model runs that ``estimate`` may do are done."""
+
+
+class _Runs:
+    """The residuals of model runs at scaled parameter vectors ``x`` (the rig parameters are
+    ``x * scale``), counted against the budget, and their Jacobian by forward differences of
+    relative steps of 1 % (scipy's ``diff_step=1e-2``, turned back at an upper bound) from the
+    runs kept. A run that diverges gives NaN residuals, which the trust region steps back
+    from. The last Jacobian is kept with its point: where the fit stands."""
+
+    def __init__(self, comparison: 'Comparison', start: R.RigParameters, names: list[str],
+                 scale: np.ndarray, upper: np.ndarray, budget: int,
+                 progress: Callable[[int, int], None] | None):
+        self.comparison, self.start, self.names, self.scale = comparison, start, names, scale
+        self.upper, self.budget, self.progress = upper, budget, progress
+        self.count = 0
+        self.kept: dict[bytes, tuple[np.ndarray, dict | None]] = {}
+        self.last: tuple[np.ndarray, np.ndarray, np.ndarray, dict | None] | None = None
+
+    def model(self, x: np.ndarray) -> R.RigParameters:
+        return self.start.with_values(**{n: float(v) for n, v in
+                                         zip(self.names, x * self.scale, strict=True)})
+
+    def run(self, x: np.ndarray) -> tuple[np.ndarray, dict | None]:
+        """(residuals, signals or None if the model diverged) at ``x``."""
+        key = np.asarray(x, dtype=float).tobytes()
+        if key in self.kept:
+            return self.kept[key]
+        if self.count >= self.budget:
+            raise _Budget
+        self.count += 1
+        if self.progress:
+            self.progress(self.count, self.budget)
+        try:
+            signals = simulate(self.comparison.rec, self.model(x))
+            result = self.comparison.residuals(signals), signals
+        except R.Diverged:
+            result = np.full(self.comparison.size, math.nan), None
+        self.kept = {k: v for k, v in list(self.kept.items())[-2 * len(self.names) - 2:]}
+        self.kept[key] = result
+        return result
+
+    def residuals(self, x: np.ndarray) -> np.ndarray:
+        return self.run(x)[0]
+
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
+        f, signals = self.run(x)
+        columns = []
+        for i in range(x.size):
+            h = 1e-2 * max(1.0, abs(x[i]))
+            moved = x.copy()
+            moved[i] = x[i] + h if x[i] + h <= self.upper[i] else x[i] - h
+            shifted = self.residuals(moved)
+            columns.append((shifted - f) / (moved[i] - x[i]) if np.isfinite(shifted).all()
+                           else np.zeros_like(f))
+        jac = np.column_stack(columns)
+        self.last = (x.copy(), f, jac, signals)
+        return jac
+
+
+def check_fit(names: Sequence[str], max_evaluations: object) -> int:
+    """The budget of model runs; InputError for a parameter that cannot be fitted, one given
+    twice, or a budget outside ``[parameters + 1, MAX_EVALUATIONS]`` (a fit needs a run at the
+    start and one per parameter for the first Jacobian)."""
+    for name in names:
+        if name not in R.BOUNDS:
+            raise InputError('--fit', f'{shown(name)} is not a parameter that can be fitted '
+                                      f'(allowed: {", ".join(sorted(R.BOUNDS))})')
+        if names.count(name) > 1:
+            raise InputError('--fit', f'{shown(name)} is given twice: give each parameter once')
+    return integer('--max-evaluations', max_evaluations, len(names) + 1, MAX_EVALUATIONS,
+                   'model runs')
 
 
 def estimate(rec: Recording, start: R.RigParameters, names: Sequence[str],
              max_evaluations: int = 60,
              progress: Callable[[int, int], None] | None = None) -> tuple[R.RigParameters, dict]:
     """Least squares (trust region, within ``R.BOUNDS``) of the rig parameters ``names`` from
-    the model ``start`` to the recording. Returns (fitted RigParameters, report dict) with
-    estimates, 95 % intervals from the Jacobian at the solution (residuals taken as
-    independent: the intervals are optimistic where they are not), and the correlations."""
+    the model ``start`` to the recording, in ``max_evaluations`` model runs at most (Jacobian
+    runs included). Returns (fitted RigParameters, report dict) with estimates, 95 % intervals
+    from the Jacobian at the solution (residuals taken as independent: the intervals are
+    optimistic where they are not), whether each parameter is identifiable from this
+    recording (``intervals``), and the correlations. InputError for the names and the budget
+    (``check_fit``) and for a model that diverges at the start."""
     from scipy.optimize import least_squares
-    for name in names:
-        if name not in R.BOUNDS:
-            raise InputError('--fit', f'{name!r} is not a parameter that can be fitted (allowed: '
-                                      f'{", ".join(sorted(R.BOUNDS))})')
+    names = list(names)
+    budget = check_fit(names, max_evaluations)
     comparison = Comparison(rec)
-    scale = np.array([max(abs(getattr(start, n)), 1e-12) for n in names])
+    values = np.array([float(getattr(start, n)) for n in names])
+    spans = np.array([R.BOUNDS[n][1] - R.BOUNDS[n][0] for n in names])
+    # Steps relative to the start value; from a start at (or next to) zero, to its range.
+    scale = np.where(np.abs(values) >= 1e-6 * spans, np.abs(values), 1e-3 * spans)
     lower = np.array([R.BOUNDS[n][0] for n in names]) / scale
     upper = np.array([R.BOUNDS[n][1] for n in names]) / scale
-    evaluations = [0]
-
-    def model(x):
-        return start.with_values(**{n: float(v) for n, v in zip(names, x * scale, strict=True)})
-
-    def fun(x):
-        evaluations[0] += 1
-        if progress:
-            progress(evaluations[0], max_evaluations)
-        return comparison.residuals(simulate(rec, model(x)))
-
-    x0 = np.clip(np.ones(len(names)), lower, upper)
-    initial = fun(x0)
-    # Relative steps of 1 %: the tooth impacts make the residual slightly rough on finer scales.
-    result = least_squares(fun, x0, bounds=(lower, upper), diff_step=1e-2, x_scale=1.0,
-                           max_nfev=max_evaluations, method='trf')
-    fitted = model(result.x)
-    dof = max(result.fun.size - len(names), 1)
-    variance = 2 * result.cost / dof
+    runs = _Runs(comparison, start, names, scale, upper, budget, progress)
+    x0 = np.clip(values / scale, lower, upper)
+    initial, signals = runs.run(x0)
+    if signals is None:
+        raise InputError('--params', f'the rig model diverges at the start values (step '
+                                     f'{R.STEP:g} s): start from other parameters')
+    status = 'stopped at --max-evaluations model runs'
     try:
-        covariance = np.linalg.inv(result.jac.T @ result.jac) * variance
-        sd = np.sqrt(np.maximum(np.diag(covariance), 0.0)) * scale
-    except np.linalg.LinAlgError:
-        sd = np.full(len(names), math.inf)
-    signals = simulate(rec, fitted)
+        result = least_squares(runs.residuals, x0, jac=runs.jacobian, bounds=(lower, upper),
+                               x_scale=1.0, max_nfev=budget, method='trf')
+        status = result.message
+    except _Budget:
+        if runs.last is None:
+            raise InputError('--max-evaluations', f'{budget} model runs end the fit before its '
+                                                  'first step') from None
+    x, f, jac, signals = runs.last
+    fitted = runs.model(x)
+    dof = max(f.size - len(names), 1)
+    sd, why = intervals(jac, float(f @ f) / dof, x, names)
     report = {
-        'fitted': {n: {'estimate': float(getattr(fitted, n)), 'start': float(getattr(start, n)),
-                       'sd': float(s), 'ci95': [float(getattr(fitted, n) - 1.96 * s),
-                                                float(getattr(fitted, n) + 1.96 * s)],
-                       'bounds': list(R.BOUNDS[n])} for n, s in zip(names, sd, strict=True)},
-        'cost_start': float(0.5 * initial @ initial), 'cost_final': float(result.cost),
-        'evaluations': evaluations[0], 'status': result.message,
+        'fitted': {n: parameter(getattr(fitted, n), getattr(start, n), sd[i] * scale[i], n,
+                                why[i]) for i, n in enumerate(names)},
+        'identifiable': all(w is None for w in why),
+        'cost_start': float(0.5 * initial @ initial), 'cost_final': float(0.5 * f @ f),
+        'evaluations': runs.count, 'status': status,
         'correlation': comparison.correlations(signals),
     }
     return fitted, report
+
+
+def parameter(estimate: float, start: float, sd: float, name: str, why: str | None) -> dict:
+    """A fitted parameter in the report: ``sd`` and ``ci95`` None where there is no interval
+    (``sd`` NaN), ``identifiable`` and ``why`` it is not (None if it is)."""
+    interval = math.isfinite(sd)
+    return {'estimate': float(estimate), 'start': float(start),
+            'sd': float(sd) if interval else None,
+            'ci95': ([float(estimate - 1.96 * sd), float(estimate + 1.96 * sd)] if interval
+                     else None),
+            'bounds': list(R.BOUNDS[name]), 'identifiable': why is None, 'why': why}
+
+
+def intervals(jac: np.ndarray, variance: float, x: np.ndarray,
+              names: Sequence[str]) -> tuple[np.ndarray, list[str | None]]:
+    """(standard deviations of ``x`` from the Jacobian ``jac`` and the residual ``variance``,
+    NaN where there is none; why each parameter of ``names`` is not identifiable, or None).
+    A parameter without effect (its column zero) or that the Jacobian cannot tell apart from
+    others (a combination of their columns, to 1e-8 of the largest singular value) has no
+    interval; one whose 95 % interval is wider than its estimate is not determined either."""
+    n = jac.shape[1]
+    kept = list(range(n))
+    why: list[str | None] = [None] * n
+    while kept:
+        sub = jac[:, kept]
+        if not np.isfinite(sub).all():
+            for i in kept:
+                why[i] = 'the model diverges around it'
+            kept = []
+            break
+        _, singular, vt = np.linalg.svd(sub, full_matrices=False)
+        if singular[-1] > 1e-8 * singular[0]:
+            break
+        weights = np.abs(vt[-1])
+        order = [kept[j] for j in np.argsort(-weights) if weights[j] > 1e-3]
+        worst = order[0]
+        others = ', '.join(names[j] for j in order[1:])
+        why[worst] = (f'cannot be told apart from {others} in this recording' if others else
+                      'has no effect on the model in this recording')
+        kept.remove(worst)
+    sd = np.full(n, math.nan)
+    if kept:
+        sub = jac[:, kept]
+        sd[kept] = np.sqrt(np.maximum(np.diag(np.linalg.inv(sub.T @ sub)), 0.0) * variance)
+    for i in kept:
+        if 1.96 * sd[i] >= abs(x[i]):
+            why[i] = 'its 95 % interval is wider than the estimate'
+    return sd, why

@@ -19,8 +19,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from kdf_analysis.bags.reader import reading
-from kdf_sim.common.units import wrap_phase
-from kdf_sim.common.validation import InputError
+from kdf_sim.common.units import RPM, wrap_phase
+from kdf_sim.common.validation import InputError, shown
 
 if TYPE_CHECKING:  # rosbags is imported where a bag is opened, not with this module
     from rosbags.typesys.store import Typestore
@@ -33,6 +33,15 @@ FIELDS = ('torque_sensor_torque', 'rod_force', 'carrier_angle', 'carrier_speed',
           'stand_acceleration', 'stand_speed', 'speed_setpoint', 'motor_torque', 'eccentricity',
           'phase')
 STORAGES = ('mcap', 'sqlite3')
+# What a rig recording may hold: samples (memory: 8 bytes a value, 11 values a sample, and
+# every model run of a fit as long), the magnitude of every value, the set-point (rad/s).
+MAX_SAMPLES = 2_000_000
+LIMIT = 1e9
+SETPOINT = (30.0 * RPM * (1 - 1e-9), 6000.0 * RPM * (1 + 1e-9))  # kdf rig's, rounding included
+STAMPS = (0.0, 2.0 ** 31)  # s: a header stamp's seconds are an int32
+RATE = (10.0, 1e6)  # Hz: the sample rates the rig model runs at
+UNITS = {'time': ' s', 'speed_setpoint': ' rad/s (30 to 6000 rpm)',
+         'eccentricity': " m (the rig's travel)", 'phase': ' rad'}
 
 
 def message_definition(msgtype: str) -> str:
@@ -64,18 +73,24 @@ class RigBagWriter:
                  phase: float = 0.0):
         from rosbags.rosbag2 import StoragePlugin, Writer
         if storage not in STORAGES:
-            raise InputError('--storage', f'{storage!r} is not one of {", ".join(STORAGES)}')
+            raise InputError('--storage', f'{shown(storage)} is not one of {", ".join(STORAGES)}')
         self.path = Path(path)
-        if self.path.exists():
-            raise InputError('--bag', f'{path} exists: give a new folder')
+        if self.path.exists() or self.path.is_symlink():
+            raise InputError('--bag', f'{_name(path)} exists: give a new folder')
         self.store = typestore()
         plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
         self.writer = Writer(self.path, version=9, storage_plugin=plugin)
         self.eccentricity, self.phase = eccentricity, phase
         self.messages = 0
+        self.opened = False
 
     def __enter__(self) -> 'RigBagWriter':
-        self.writer.open()
+        from rosbags.rosbag2 import WriterError
+        try:
+            self.writer.open()
+        except WriterError:  # made by another process since the check above
+            raise InputError('--bag', f'{_name(self.path)} exists: give a new folder') from None
+        self.opened = True  # the folder is this writer's
         types = self.store.types
         self.JointState = types['sensor_msgs/msg/JointState']
         self.Measurement = types[MEASUREMENT_TYPE]
@@ -126,28 +141,77 @@ def read_rig_bag(bag: str | Path,
                  progress: Callable[[int, int], None] | None = None) -> dict[str, np.ndarray]:
     """The ``/rig/measurements`` of a bag as arrays: ``time`` (s, header stamps) and every
     field of RigMeasurement (``torque_sensor_torque`` ...), in time order. InputError for a
-    bag without them."""
-    columns = {name: [] for name in ('time',) + FIELDS}
+    bag without them, with more than MAX_SAMPLES of them, or with values no rig records
+    (``check_recording``)."""
     with reading(bag) as reader:
         connections = [c for c in reader.connections if c.topic == MEASUREMENTS]
         if not connections:
             topics = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
-            raise InputError('BAG', f'{bag} has no {MEASUREMENTS} (a rig recording of kdf rig); '
-                                    f'topics: {topics}')
+            raise InputError('BAG', f'{_name(bag)} has no {MEASUREMENTS} (a rig recording of '
+                                    f'kdf rig); topics: {shown(topics, 200, quote=False)}')
         if connections[0].msgtype != MEASUREMENT_TYPE:
-            raise InputError('BAG', f'{MEASUREMENTS} holds {connections[0].msgtype}, '
+            raise InputError('BAG', f'{MEASUREMENTS} holds {shown(connections[0].msgtype)}, '
                                     f'not {MEASUREMENT_TYPE}')
-        total = sum(c.msgcount for c in connections) or 1
-        messages = reader.messages(connections=connections)
-        for done, (connection, _, raw) in enumerate(messages, start=1):
+        total = sum(c.msgcount for c in connections)
+        too_many = InputError('BAG', f'{_name(bag)}: {MEASUREMENTS} holds more than '
+                                     f'{MAX_SAMPLES:.0e} messages, the most a rig recording may '
+                                     f'have ({MAX_SAMPLES / 5000:g} s at 5 kHz)')
+        if total > MAX_SAMPLES:
+            raise too_many
+        columns = np.empty((len(FIELDS) + 1, max(total, 1024)))
+        done = 0
+        for done, (connection, _, raw) in enumerate(reader.messages(connections=connections),
+                                                    start=1):
+            if done > columns.shape[1]:  # more than the index counts
+                if done > MAX_SAMPLES:
+                    raise too_many
+                columns = np.concatenate((columns, np.empty_like(columns)), axis=1)
             msg = reader.deserialize(raw, connection.msgtype)
-            columns['time'].append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
-            for name in FIELDS:
-                columns[name].append(getattr(msg, name))
+            columns[0, done - 1] = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            columns[1:, done - 1] = [getattr(msg, name) for name in FIELDS]
             if progress and done % 5000 == 0:
                 progress(done, total)
-    if len(columns['time']) < 2:
-        raise InputError('BAG', f'{bag}: {MEASUREMENTS} holds {len(columns["time"])} messages')
-    arrays = {name: np.asarray(values, dtype=float) for name, values in columns.items()}
-    order = np.argsort(arrays['time'], kind='stable')
-    return {name: values[order] for name, values in arrays.items()}
+    if done < 2:
+        raise InputError('BAG', f'{_name(bag)}: {MEASUREMENTS} holds {done} messages')
+    columns = columns[:, :done]
+    order = np.argsort(columns[0], kind='stable')
+    data = {name: values[order] for name, values in zip(('time',) + FIELDS, columns, strict=True)}
+    check_recording(data, bag)
+    return data
+
+
+def check_recording(data: dict[str, np.ndarray], bag: str | Path) -> None:
+    """InputError naming the field of ``/rig/measurements`` (and the message, counted from 1 in
+    time order) that holds what no rig recording can: a value that is not finite or beyond
+    ``LIMITS``, two messages with one stamp, a gap (the samples must come at one rate), a
+    set-point, eccentricity or phase outside what the rig model runs."""
+    from kdf_sim.rig.model import DEFAULT_RIG, LIMITS
+    ranges = dict.fromkeys(FIELDS, (-LIMIT, LIMIT))
+    ranges.update(time=STAMPS, speed_setpoint=SETPOINT,
+                  eccentricity=(0.0, DEFAULT_RIG.design.eccentricity_max), phase=LIMITS['phase'])
+    for name, values in data.items():
+        low, high = ranges[name]
+        bad = np.flatnonzero(~((values >= low) & (values <= high)))
+        if bad.size:
+            value = float(values[bad[0]])
+            allowed = (f'outside [{low:.6g}, {high:.6g}]{UNITS.get(name, "")}'
+                       if math.isfinite(value) else 'every value must be finite')
+            raise InputError(f'{MEASUREMENTS}.{"header.stamp" if name == "time" else name}',
+                             f'message {bad[0] + 1} of {_name(bag)} holds {value:g}: {allowed}')
+    period = np.diff(data['time'])
+    median = float(np.median(period))
+    uneven = np.flatnonzero((period < 0.5 * median) | (period > 1.5 * median))
+    if median <= 0.0 or uneven.size:
+        i = int(uneven[0]) if uneven.size else 0
+        raise InputError(f'{MEASUREMENTS}.header.stamp',
+                         f'the samples of {_name(bag)} must come at one rate: '
+                         f'{period[i]:.3g} s from message {i + 1} to {i + 2}, the median '
+                         f'{median:.3g} s')
+    if not RATE[0] * (1 - 1e-6) <= 1.0 / median <= RATE[1] * (1 + 1e-6):
+        raise InputError(f'{MEASUREMENTS}.header.stamp',
+                         f'the sample rate of {_name(bag)} must be in [{RATE[0]:g}, '
+                         f'{RATE[1]:g}] Hz, got {1.0 / median:.4g} Hz')
+
+
+def _name(bag: str | Path) -> str:
+    return shown(str(bag), 200, quote=False)

@@ -13,7 +13,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from kdf_control.supervision.decisions import Level
+from kdf_control.supervision.decisions import NOTHING, Level
 from kdf_control.supervision.parameters import PARAMETERS, parameter_lookup
 from kdf_control.supervision.supervisor import WATCHDOG_PERIOD, Supervisor
 from kdf_msgs.msg import ActuatorCommand, ActuatorState, EngineState, OrderTrack
@@ -45,6 +45,9 @@ class ControlNode(Node):
         self.create_subscription(OrderTrack, 'order_tracks', self._on_order_track, 100)
         self.create_timer(WATCHDOG_PERIOD, self._watchdog,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._check_clock()
+        # Setting use_sim_time anew makes rclpy subscribe to /clock anew.
+        self.add_post_set_parameters_callback(lambda _: self._check_clock())
 
     # What tests, the graph and kdf bench read of the controller.
     @property
@@ -95,6 +98,24 @@ class ControlNode(Node):
         self._carry_out(self.supervisor.on_order_track(msg.signal, msg.speed, msg.orders,
                                                        msg.amplitudes, msg.phases),
                         msg.header.stamp)
+
+    def _check_clock(self):
+        """Puts the supervisor's check before rclpy's own /clock subscription (of sim time):
+        rclpy raises on a time before 0, and the exception would end the node."""
+        for subscription in self.subscriptions:
+            take = subscription.callback
+            if subscription.topic_name == '/clock' and not getattr(take, 'checked', False):
+                subscription.callback = self._checked_clock(take)
+
+    def _checked_clock(self, take):
+        def on_clock(msg):
+            decision = self.supervisor.on_clock(msg.clock.sec)
+            if decision is NOTHING:
+                take(msg)
+            else:
+                self._carry_out(decision, None)
+        on_clock.checked = True
+        return on_clock
 
     def _watchdog(self):
         now_ns, wall = self.get_clock().now().nanoseconds, time.monotonic()

@@ -13,8 +13,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from kdf_sim.common.config import load_config
-from kdf_sim.common.validation import InputError, finite
-from kdf_sim.models.designs import Design
+from kdf_sim.common.validation import InputError, in_range, shown
+from kdf_sim.models.designs import ECCENTRICITY_MIN, Design
 from kdf_sim.models.mechanism import Geometry, Masses
 
 if TYPE_CHECKING:  # for an annotation only: table imports this module
@@ -24,21 +24,33 @@ if TYPE_CHECKING:  # for an annotation only: table imports this module
 REQUIRED_KEYS = ('speed_rpm', 'load', 'eccentricity', 'phase', 'eccentricity_max')
 TABLE_KEYS = REQUIRED_KEYS + ('format', 'engine', 'phase_period', 'geometry', 'masses',
                               'saturated', 'relative_residual', 'main_order_residual')
+FORMAT = 'kdf lookup table 1'  # as kdf_control.scheduling.table writes it
+# Physical ranges: the engine speeds of the models (rpm), load as a fraction, the travel of
+# the eccentricity (m), phases of a few hundred turns (rad), 2 pi / i for i = r_cg / r_pg
+# from 1/1000 to 1000 (rad).
+SPEED_RPM = (1.0, 20000.0)
+LOAD = (0.0, 1.0)
+ECCENTRICITY_MAX = (ECCENTRICITY_MIN, 1.0)
+PHASE = 1e3
+PHASE_PERIOD = (2 * math.pi / 1000, 2 * math.pi * 1000)
 
 
 def read_table_file(path: str | Path) -> dict:
     """The mapping in a table file, with every required key and no unknown one (a misspelt key
     would otherwise be ignored)."""
-    data = load_config(path, 'table', 'a lookup table')
+    data = load_config(path, 'table', 'a lookup table', root='table')
     if not data:
         raise InputError('table', f'{path} does not hold a lookup table')
     for key in data:
         if key not in TABLE_KEYS:
-            raise InputError(f'table.{key}',
+            raise InputError(f'table.{shown(key, quote=False)}',
                              f'unknown key in {path} (allowed: {", ".join(TABLE_KEYS)})')
     for key in REQUIRED_KEYS:
         if key not in data:
             raise InputError(f'table.{key}', f'missing in {path}')
+    if data.get('format', FORMAT) != FORMAT:
+        raise InputError('table.format', f'must be {FORMAT!r} (this version of kdf reads no '
+                                         f'other), got {shown(data["format"])}')
     return data
 
 
@@ -53,7 +65,8 @@ def recorded_design(data: dict, path: str | Path) -> Design | None:
         for name in data[key]:
             if name not in kind.__dataclass_fields__:
                 allowed = ', '.join(kind.__dataclass_fields__)
-                raise InputError(f'table.{key}.{name}', f'unknown field (allowed: {allowed})')
+                raise InputError(f'table.{key}.{shown(name, quote=False)}',
+                                 f'unknown field (allowed: {allowed})')
     try:
         return Design(engine=data['engine'], geometry=Geometry(**data['geometry']),
                       masses=Masses(**data['masses']), eccentricity_max=data['eccentricity_max'])
@@ -71,24 +84,16 @@ class Lookup:
 
     def __init__(self, speed_rpm: ArrayLike, load: ArrayLike, eccentricity: ArrayLike,
                  phase: ArrayLike, eccentricity_max: float, phase_period: float = 2 * math.pi):
-        self.speed_rpm = _axis('speed_rpm', speed_rpm)
-        self.load = _axis('load', load)
+        self.speed_rpm = _axis('speed_rpm', speed_rpm, *SPEED_RPM, 'rpm')
+        self.load = _axis('load', load, *LOAD)
         shape = (self.speed_rpm.size, self.load.size)
         self.eccentricity = _grid('eccentricity', eccentricity, shape)
         self.phase = _grid('phase', phase, shape)
-        self.eccentricity_max = finite('table.eccentricity_max', eccentricity_max)
-        if self.eccentricity_max <= 0:
-            raise InputError('table.eccentricity_max',
-                             f'must be > 0 m, got {self.eccentricity_max:g}')
-        bad = (self.eccentricity < 0) | (self.eccentricity > self.eccentricity_max * (1 + 1e-9))
-        if bad.any():
-            i, j = np.argwhere(bad)[0]
-            raise InputError(f'table.eccentricity[{i}][{j}]',
-                             f'must be in [0, {self.eccentricity_max:g}] m, '
-                             f'got {self.eccentricity[i, j]:g}')
-        self.phase_period = finite('table.phase_period', phase_period)
-        if self.phase_period <= 0:
-            raise InputError('table.phase_period', f'must be > 0 rad, got {self.phase_period:g}')
+        self.eccentricity_max = in_range('table.eccentricity_max', eccentricity_max,
+                                         *ECCENTRICITY_MAX, 'm')
+        _within('eccentricity', self.eccentricity, 0.0, self.eccentricity_max * (1 + 1e-9), 'm')
+        _within('phase', self.phase, -PHASE, PHASE, 'rad')
+        self.phase_period = in_range('table.phase_period', phase_period, *PHASE_PERIOD, 'rad')
         self.design = None  # the mechanism the table was made for, where it is known
 
     @classmethod
@@ -98,6 +103,18 @@ class Lookup:
         lookup = cls(data['speed_rpm'], data['load'], data['eccentricity'], data['phase'],
                      data['eccentricity_max'], data.get('phase_period', 2 * math.pi))
         lookup.design = recorded_design(data, path)
+        if lookup.design is not None and 'phase_period' in data:
+            own = 2 * math.pi / lookup.design.geometry.ratio
+            if abs(lookup.phase_period - own) > 1e-9 * own:
+                raise InputError('table.phase_period', f'must be 2 pi / i = {own:.9g} rad for the '
+                                                       f'recorded design, got '
+                                                       f'{lookup.phase_period:.9g}')
+        for name, low, high in (('saturated', None, None), ('relative_residual', 0.0, 1e6),
+                                ('main_order_residual', 0.0, 1e6)):
+            if name in data:
+                grid = _grid(name, data[name], lookup.eccentricity.shape, low is None)
+                if low is not None:
+                    _within(name, grid, low, high, '')
         return lookup
 
     @classmethod
@@ -150,34 +167,71 @@ def _cell(axis, x):
     return i, (x - axis[i]) / (axis[i + 1] - axis[i])
 
 
-def _axis(field, values):
-    values = np.asarray(values, dtype=float)
+def _axis(field, values, low, high, unit=''):
+    _no_bools(field, values)
+    try:
+        values = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f'table.{field}', 'must be a list of numbers') from None
     if values.ndim != 1 or values.size < 2:
         raise InputError(f'table.{field}', 'needs at least two values')
     if not np.all(np.isfinite(values)):
         raise InputError(f'table.{field}', 'values must be finite')
+    bad = np.flatnonzero((values < low) | (values > high))
+    if bad.size:
+        suffix = f' {unit}' if unit else ''
+        raise InputError(f'table.{field}[{bad[0]}]', f'must be in [{low:g}, {high:g}]{suffix}, '
+                                                     f'got {values[bad[0]]:g}{suffix}')
     if np.any(np.diff(values) <= 0):
         raise InputError(f'table.{field}', 'values must increase strictly')
     return values
 
 
-def _grid(field, values, shape):
+def _grid(field, values, shape, flags=False):
+    """A grid of ``shape`` (rows of speeds, columns of loads) of finite numbers (of booleans
+    if ``flags``)."""
     if isinstance(values, list):
         for i, row in enumerate(values):
             if not isinstance(row, list) or len(row) != shape[1]:
                 size = len(row) if isinstance(row, list) else 'a scalar'
                 raise InputError(f'table.{field}[{i}]',
                                  f'must be a row of {shape[1]} values (one per load), got {size}')
+            if flags:
+                for j, cell in enumerate(row):
+                    if not isinstance(cell, bool):
+                        raise InputError(f'table.{field}[{i}][{j}]',
+                                         f'must be true or false, got {shown(cell)}')
+            else:
+                _no_bools(f'{field}[{i}]', row)
     try:
-        values = np.asarray(values, dtype=float)
+        values = np.asarray(values, dtype=bool if flags else float)
     except (TypeError, ValueError):
         raise InputError(f'table.{field}', 'must be a grid of numbers') from None
     if values.shape != shape:
+        got = 'x'.join(map(str, values.shape)) or 'a single value'
         raise InputError(f'table.{field}', f'must be {shape[0]} x {shape[1]} (speed_rpm x load), '
-                                           f'got {"x".join(map(str, values.shape))}')
+                                           f'got {got}')
     holes = ~np.isfinite(values)
     if holes.any():
         i, j = np.argwhere(holes)[0]
         raise InputError(f'table.{field}[{i}][{j}]',
                          'is not a finite number (a hole in the table)')
     return values
+
+
+def _no_bools(field, values):
+    """InputError at the first boolean in a list (numpy would read true as 1)."""
+    if isinstance(values, list):
+        for i, value in enumerate(values):
+            if isinstance(value, bool):
+                raise InputError(f'table.{field}[{i}]', f'must be a number, got {value}')
+
+
+def _within(field, grid, low, high, unit):
+    """InputError at the first cell of ``grid`` outside [low, high]."""
+    bad = (grid < low) | (grid > high)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        suffix = f' {unit}' if unit else ''
+        raise InputError(f'table.{field}[{i}][{j}]',
+                         f'must be in [{low:g}, {high:g}]{suffix}, got {grid[i, j]:g}{suffix}')

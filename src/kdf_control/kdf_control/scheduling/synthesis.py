@@ -15,10 +15,10 @@ from numpy.typing import ArrayLike
 from scipy.optimize import least_squares
 
 from kdf_sim.common.units import wrap_phase
-from kdf_sim.common.validation import InputError, in_range
+from kdf_sim.common.validation import InputError, in_range, shown
 from kdf_sim.models.designs import Design
 from kdf_sim.models.engine import SliderCrankEngine
-from kdf_sim.models.mechanism import dynamics
+from kdf_sim.models.mechanism import dynamics, parameter_range
 
 # Parameters that can be fitted, besides eccentricity and phase: the design's names.
 DESIGN_PARAMETERS = ('flywheel', 'planet_mass', 'planet_inertia', 'pin_mass', 'rod_mass',
@@ -68,13 +68,7 @@ def synthesise(design: Design, phi: ArrayLike, demand: ArrayLike, speed: float,
 
     The eccentricity is bounded by [0, design.eccentricity_max]; ``start`` may give
     initial values by name."""
-    free = dict(free or {})
-    for name in free:
-        if name not in DESIGN_PARAMETERS:
-            raise InputError(f'free.{name}',
-                             f'is not a parameter (allowed: {", ".join(DESIGN_PARAMETERS)})')
-        low, high = free[name]
-        in_range(f'free.{name}', high, low, math.inf)
+    free = {name: checked_bounds(name, bounds) for name, bounds in (free or {}).items()}
     phi = np.asarray(phi, dtype=float)
     demand = np.asarray(demand, dtype=float)
     if phi.shape != demand.shape or phi.size < 8:
@@ -94,9 +88,9 @@ def synthesise(design: Design, phi: ArrayLike, demand: ArrayLike, speed: float,
     x0 = np.clip(x0, low, high)
 
     def residual(x: np.ndarray) -> np.ndarray:
-        trial = (design.with_parameters(**dict(zip(names[2:], x[2:], strict=True))) if free
-                 else design)
         try:
+            trial = (design.with_parameters(**dict(zip(names[2:], x[2:], strict=True))) if free
+                     else design)
             return mechanism_torque(trial, x[0], x[1], phi, speed) - demand
         except InputError:
             # A trial that cannot assemble: a large residual steers the fit away from it.
@@ -120,6 +114,21 @@ def synthesise(design: Design, phi: ArrayLike, demand: ArrayLike, speed: float,
                      demand_rms=float(np.sqrt(np.mean(demand ** 2))), active_bounds=active,
                      main_order_residual=float(main), success=bool(fit.success),
                      message=str(fit.message), evaluations=int(fit.nfev))
+
+
+def checked_bounds(name: object, bounds: tuple[float, float]) -> tuple[float, float]:
+    """The bounds (low, high) of a free parameter as floats; InputError unless ``name`` is
+    one of DESIGN_PARAMETERS and low < high, both within the parameter's physical range."""
+    if not isinstance(name, str) or name not in DESIGN_PARAMETERS:
+        raise InputError(f'free.{shown(name, quote=False)}',
+                         f'is not a parameter (allowed: {", ".join(DESIGN_PARAMETERS)})')
+    low, high, unit = parameter_range(name)
+    lower = in_range(f'free.{name}[0]', bounds[0], low, high, unit)
+    upper = in_range(f'free.{name}[1]', bounds[1], low, high, unit)
+    if not lower < upper:
+        raise InputError(f'free.{name}', f'the bounds [low, high] must increase, got '
+                                         f'[{lower:g}, {upper:g}]')
+    return lower, upper
 
 
 def design_value(design: Design, name: str) -> float:

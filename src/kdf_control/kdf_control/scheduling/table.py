@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike
 from kdf_control.scheduling.lookup import Lookup
 from kdf_control.scheduling.synthesis import engine_demand, period_angles, synthesise
 from kdf_sim.common.batch import run_jobs
+from kdf_sim.common.outputs import write_file
 from kdf_sim.common.units import RPM
 from kdf_sim.common.validation import InputError
 from kdf_sim.models.designs import Design
@@ -27,6 +28,10 @@ from kdf_sim.models.engines import builtin_engine
 from kdf_sim.models.mechanism import Geometry, Masses
 
 FORMAT = 'kdf lookup table 1'
+# The work a table may ask for: one synthesis per grid point, each over ``points`` angles (the
+# default 30 x 11 at 360 angles takes 2.3 s on two cores; these bounds about 12 minutes).
+MAX_GRID_POINTS = 100_000
+MAX_ANGLE_EVALUATIONS = MAX_GRID_POINTS * 360
 HEADER = ('# Lookup table of the kinematically driven flywheel, written by `kdf table`.\n'
           '# Grids: one row per speed_rpm, one column per load. eccentricity in m, phase in rad\n'
           '# (equivalent modulo phase_period), saturated: the demand needs more than '
@@ -75,11 +80,28 @@ class LookupTable:
 
 
 def write_table(table: LookupTable, path: str | Path) -> None:
-    """Writes ``table`` to the YAML file ``path``, with a header that says how to read it."""
-    with open(path, 'w', encoding='utf-8') as stream:
+    """Writes ``table`` to the YAML file ``path``, with a header that says how to read it:
+    whole or not at all (a temporary file beside it, renamed when complete), so that a reader
+    never sees half a table and a full disk leaves the previous file as it was."""
+    def write(stream):
         stream.write(HEADER)
         yaml.safe_dump(table.to_dict(), stream, sort_keys=False, default_flow_style=None,
                        width=200)
+    write_file(path, write)
+
+
+def check_size(speeds: int, loads: int, points: int) -> None:
+    """InputError unless a table of ``speeds`` x ``loads`` grid points at ``points`` angles per
+    period is within the work a table may ask for (``MAX_GRID_POINTS``,
+    ``MAX_ANGLE_EVALUATIONS``)."""
+    grid = speeds * loads
+    if grid > MAX_GRID_POINTS:
+        raise InputError('speed_rpm x load', f'{speeds} x {loads} = {grid} grid points; at most '
+                                             f'{MAX_GRID_POINTS} (one synthesis each)')
+    if grid * points > MAX_ANGLE_EVALUATIONS:
+        raise InputError('points', f'{grid} grid points x {points} angles = {grid * points:.3g}; '
+                                   f'at most {MAX_ANGLE_EVALUATIONS:.3g} (fewer points or a '
+                                   'smaller grid)')
 
 
 _ENGINE = {}
@@ -110,6 +132,7 @@ def build_table(design: Design, speeds_rpm: ArrayLike, loads: ArrayLike, points:
     called as speed rows complete. Rows run in ``workers`` processes."""
     speeds_rpm = _axis('speed_rpm', speeds_rpm, 1.0, 20000.0)
     loads = _axis('load', loads, 0.0, 1.0)
+    check_size(speeds_rpm.size, loads.size, points)
     builtin_engine(design.engine)  # a bad engine name fails here, in one line
     jobs = [(design, float(n), loads.tolist(), points) for n in speeds_rpm]
     rows = run_jobs(_worker_row, jobs, workers, progress)
@@ -122,7 +145,10 @@ def build_table(design: Design, speeds_rpm: ArrayLike, loads: ArrayLike, points:
 
 
 def _axis(field, values, low, high):
-    values = np.asarray(values, dtype=float)
+    try:
+        values = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(field, 'values must be numbers') from None
     if values.ndim != 1 or values.size < 2:
         raise InputError(field, 'needs at least two values')
     if not np.all(np.isfinite(values)) or np.any(values < low) or np.any(values > high):

@@ -1,6 +1,7 @@
 """Checks of the values the controller receives: the engine state it answers, the actuators'
-state it takes over from, the order tracks its trim works on. Each check returns the line
-reported on /diagnostics for a value it rejects, None for a valid one."""
+state it takes over from, the order tracks its trim works on, the /clock its sim time comes
+from. Each check returns the line reported on /diagnostics for a value it rejects, None for a
+valid one."""
 import math
 from collections.abc import Sequence
 
@@ -40,15 +41,31 @@ def order_track_problem(speed: float, orders: Sequence[float], amplitudes: Seque
                         phases: Sequence[float], order: float) -> str | None:
     """Why an order track at ``speed`` (rad/s) is rejected, or None: its arrays of
     ``orders``, ``amplitudes`` and ``phases`` (rad) differ in length, the speed is not finite
-    and positive, or the amplitude or phase of ``order`` is not finite."""
+    and positive or beyond SPEED_MAX, or the amplitude or phase of ``order`` is not finite or
+    the amplitude negative (an order tracker's amplitudes are magnitudes)."""
     if not len(orders) == len(amplitudes) == len(phases):
         return (f'order_tracks rejected: {len(orders)} orders, {len(amplitudes)} amplitudes and '
                 f'{len(phases)} phases')
     if not (math.isfinite(speed) and speed > 0):
         return f'order_tracks rejected: speed {speed!r} rad/s must be finite and positive'
+    if speed > SPEED_MAX:
+        return f'order_tracks rejected: speed {speed:g} rad/s must be in (0, {SPEED_MAX:.0f}]'
     index = order_index(orders, order)
-    if index is not None and not (math.isfinite(amplitudes[index])
-                                  and math.isfinite(phases[index])):
-        return (f'order_tracks rejected: order {order:g} with amplitude {amplitudes[index]!r} '
-                f'and phase {phases[index]!r}')
+    if index is None:
+        return None
+    amplitude, phase = amplitudes[index], phases[index]
+    if not (math.isfinite(amplitude) and math.isfinite(phase)):
+        return (f'order_tracks rejected: order {order:g} with amplitude {amplitude!r} '
+                f'and phase {phase!r}')
+    if amplitude < 0:
+        return (f'order_tracks rejected: order {order:g} with amplitude {amplitude:g}: must be '
+                '>= 0')
+    return None
+
+
+def clock_problem(sec: int) -> str | None:
+    """Why a /clock time whose seconds are ``sec`` is not taken, or None: a time before 0
+    (rclpy's clock raises on it, which would end the node; its nanoseconds are unsigned)."""
+    if sec < 0:
+        return f'/clock rejected: clock.sec {sec} must be >= 0 (a time before 0); not taken'
     return None

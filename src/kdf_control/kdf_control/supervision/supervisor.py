@@ -9,6 +9,7 @@ from kdf_control.scheduling.lookup import Lookup
 from kdf_control.supervision.decisions import NOTHING, Command, Decision, Level, Log, Report
 from kdf_control.supervision.inputs import (
     actuator_state_problem,
+    clock_problem,
     engine_state_problem,
     order_index,
     order_track_problem,
@@ -45,6 +46,7 @@ class Supervisor:
         self.received_inputs = 0  # valid engine states
         self.rejected_inputs = 0
         self.rejected_tracks = 0
+        self.rejected_clocks = 0  # /clock times not taken
         self.commands = 0  # commands decided, fall-back ones included
         self.held_inputs = 0  # engine states not answered while waiting for the actuators' state
         self.taken_over = False
@@ -155,8 +157,22 @@ class Supervisor:
         index = order_index(orders, self.trim.order)
         if index is not None:
             table = self.lookup.at(speed / RPM, self.last_load)
-            self.trim.update(speed, amplitudes[index], phases[index], *table)
+            if self.trim.update(speed, amplitudes[index], phases[index], *table) is None:
+                self.rejected_tracks += 1
+                return Decision(reports=(self._report(
+                    Level.WARN, f'order_tracks rejected: order {self.trim.order:g} with '
+                                f'amplitude {amplitudes[index]:g} at speed {speed:g} rad/s gives '
+                                'no finite trim step; trims kept'),))
         return NOTHING
+
+    def on_clock(self, sec: int) -> Decision:
+        """The check of a /clock time whose seconds are ``sec``: NOTHING for one the node's
+        clock may take, the report of one it must not take (a time before 0)."""
+        problem = clock_problem(sec)
+        if problem is None:
+            return NOTHING
+        self.rejected_clocks += 1
+        return Decision(reports=(self._report(Level.WARN, problem),))
 
     def on_tick(self, now_ns: int, wall: float) -> Decision:
         """The watchdog every WATCHDOG_PERIOD at sim time ``now_ns`` and ``wall``: falls back

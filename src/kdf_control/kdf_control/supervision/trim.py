@@ -52,20 +52,28 @@ class Trim:
         return self._g['unit'] * speed * speed
 
     def update(self, speed: float, amplitude: float, phase: float, table_eccentricity: float,
-               table_phase: float) -> tuple[float, float]:
+               table_phase: float) -> tuple[float, float] | None:
         """One step from an order estimate of the crankshaft speed (``amplitude`` rad/s,
         ``phase`` rad) at ``speed`` (rad/s), around the table's values; returns the trims
-        (m, rad)."""
+        (m, rad). None if the step is not finite (an amplitude so large, or a speed so small,
+        that the arithmetic overflows): the trims stay as they were."""
         k = self.order
-        s = amplitude * np.exp(1j * phase)
-        residual = 1j * k * speed * self.inertia * s
-        u = (table_eccentricity + self.eccentricity) * np.exp(-1j * k * (table_phase + self.phase))
-        u = u + self.gain * residual / self.mechanism_gain(speed)
-        e = abs(u)
+        gain = self.mechanism_gain(speed)
+        if gain == 0:
+            return None
+        with np.errstate(over='ignore', invalid='ignore', divide='ignore'):
+            s = amplitude * np.exp(1j * phase)
+            residual = 1j * k * speed * self.inertia * s
+            u = (table_eccentricity + self.eccentricity) * np.exp(
+                -1j * k * (table_phase + self.phase))
+            u = u + self.gain * residual / gain
+            e = abs(u)
+        if not (math.isfinite(e) and np.isfinite(u)):
+            return None
         beta = -np.angle(u) / k
         period = 2 * math.pi / k
         turn = wrap_phase(beta - table_phase, period)
-        self.eccentricity = min(max(e - table_eccentricity, -self.max_eccentricity),
-                                self.max_eccentricity)
-        self.phase = min(max(turn, -self.max_phase), self.max_phase)
+        self.eccentricity = float(min(max(e - table_eccentricity, -self.max_eccentricity),
+                                      self.max_eccentricity))
+        self.phase = float(min(max(turn, -self.max_phase), self.max_phase))
         return self.eccentricity, self.phase

@@ -13,7 +13,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
-from kdf_sim.common.validation import InputError
+from kdf_sim.common.validation import InputError, shown
 
 
 class ResourceError(OSError):
@@ -25,8 +25,11 @@ def output_file(path: str | os.PathLike, field: str) -> Path:
     """``path`` as a file kdf may write, checked before any work: not a folder, its folder
     existing (or creatable) and writable. InputError naming ``field`` otherwise."""
     target = Path(path)
-    if target.is_dir():
-        raise InputError(field, f'{target} is a folder, not a file')
+    try:
+        if target.is_dir():
+            raise InputError(field, f'{target} is a folder, not a file')
+    except OSError as error:  # a name too long for the file system, say
+        raise InputError(field, f'{shown(str(target))}: {error.strerror}') from None
     output_folder(target.parent if str(target.parent) else Path('.'), field)
     if target.exists() and not os.access(target, os.W_OK):
         raise InputError(field, f'{target} cannot be written (no permission)')
@@ -37,6 +40,10 @@ def output_folder(path: str | os.PathLike, field: str) -> Path:
     """``path`` as a folder kdf writes into, created if missing; InputError naming ``field``
     if it is a file or cannot be created or written."""
     folder = Path(path)
+    try:
+        folder.exists()
+    except OSError as error:  # a name too long for the file system, say
+        raise InputError(field, f'{shown(str(folder))}: {error.strerror}') from None
     if folder.exists() and not folder.is_dir():
         raise InputError(field, f'{folder} is a file, not a folder')
     try:
@@ -55,14 +62,29 @@ def written(path: str | os.PathLike, mode: str = 'w') -> Iterator[IO]:
     left as it was. A failed write of the machine raises ResourceError."""
     target = Path(path)
     binary = 'b' in mode
-    descriptor, temporary = tempfile.mkstemp(prefix=f'.{target.name}.', suffix='.tmp',
-                                             dir=target.parent if str(target.parent) else '.')
+    options = {} if binary else {'encoding': 'utf-8', 'newline': ''}
+    if target.exists() and not target.is_file():
+        # A device or a pipe (/dev/null, /dev/full, a FIFO): written in place, never replaced.
+        try:
+            with open(target, mode, **options) as stream:
+                yield stream
+                stream.flush()
+        except OSError as error:
+            raise ResourceError(f'{target}: cannot be written: {error.strerror or error}') \
+                from None
+        return
     try:
-        with os.fdopen(descriptor, mode, **({} if binary else {'encoding': 'utf-8',
-                                                                 'newline': ''})) as stream:
+        descriptor, temporary = tempfile.mkstemp(prefix=f'.{target.name}.', suffix='.tmp',
+                                                 dir=target.parent if str(target.parent) else '.')
+    except OSError as error:
+        raise ResourceError(f'{target}: cannot be written: {error.strerror or error}') from None
+    try:
+        with os.fdopen(descriptor, mode, **options) as stream:
             yield stream
             stream.flush()
             os.fsync(stream.fileno())
+        # mkstemp makes the file private (0600): give it the mode any new file would get.
+        os.chmod(temporary, 0o666 & ~_umask())
         os.replace(temporary, target)
     except OSError as error:
         _remove(temporary)
@@ -96,6 +118,12 @@ def finite_json(value: Any) -> Any:
 def dumps(value: Any) -> str:
     """Strict JSON of ``value`` (``finite_json``): what any JSON reader takes."""
     return json.dumps(finite_json(value), allow_nan=False)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _remove(path: str) -> None:

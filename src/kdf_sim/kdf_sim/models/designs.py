@@ -2,8 +2,10 @@
 engine it is made for. The built-in designs fit the built-in engines."""
 from dataclasses import dataclass, replace
 
-from kdf_sim.common.validation import InputError, in_range
+from kdf_sim.common.validation import InputError, in_range, shown
 from kdf_sim.models.mechanism import Geometry, Masses, check_assembly
+
+ECCENTRICITY_MIN = 1e-6  # m: the least travel of the eccentricity (its most: the planet radius)
 
 
 @dataclass(frozen=True)
@@ -17,8 +19,11 @@ class Design:
     eccentricity_max: float
 
     def __post_init__(self):
-        in_range('design.eccentricity_max', self.eccentricity_max, 0.0, self.geometry.r_pg, 'm',
-                 low_open=True)
+        if not isinstance(self.engine, str):
+            raise InputError('design.engine', f'must be a name, got {shown(self.engine)}')
+        object.__setattr__(self, 'eccentricity_max', in_range(
+            'design.eccentricity_max', self.eccentricity_max, ECCENTRICITY_MIN, self.geometry.r_pg,
+            'm'))
         check_assembly(self.geometry, self.eccentricity_max)
 
     def with_parameters(self, **values: float) -> 'Design':
@@ -27,9 +32,12 @@ class Design:
         geometry = {k: v for k, v in values.items() if k in Geometry.__dataclass_fields__}
         masses = {k: v for k, v in values.items() if k in Masses.__dataclass_fields__}
         rest = {k: v for k, v in values.items() if k not in geometry and k not in masses}
-        unknown = set(rest) - {'eccentricity_max'}
+        unknown = [k for k in rest if k != 'eccentricity_max']
         if unknown:
-            raise InputError(sorted(unknown)[0], 'is not a parameter of the design')
+            names = ', '.join([*Geometry.__dataclass_fields__, *Masses.__dataclass_fields__,
+                               'eccentricity_max'])
+            raise InputError(shown(unknown[0], quote=False),
+                             f'is not a parameter of the design (allowed: {names})')
         return replace(self, geometry=replace(self.geometry, **geometry),
                        masses=replace(self.masses, **masses), **rest)
 
@@ -57,7 +65,7 @@ DESIGNS = {I3_DESIGN.engine: I3_DESIGN, I4_DESIGN.engine: I4_DESIGN}
 
 def builtin_design(engine: str) -> Design:
     """The built-in design for the engine called ``engine``."""
-    if engine not in DESIGNS:
-        raise InputError('engine', f'no built-in KDF design for {engine!r} (designs exist for: '
-                                   f'{", ".join(sorted(DESIGNS))})')
+    if not isinstance(engine, str) or engine not in DESIGNS:
+        raise InputError('engine', f'no built-in KDF design for {shown(engine)} (designs exist '
+                                   f'for: {", ".join(sorted(DESIGNS))})')
     return DESIGNS[engine]

@@ -11,8 +11,16 @@ from functools import reduce
 import numpy as np
 
 from kdf_sim.common.units import CYCLE, RPM
-from kdf_sim.common.validation import InputError, finite, in_range, positive
+from kdf_sim.common.validation import InputError, in_range, positive, shown
 from kdf_sim.models.pressure import AMBIENT, Cylinder, PressureModel
+
+# Physical ranges of a harmonic torque: orders of an engine (their common period at most
+# 2000 pi, which the period below needs), torques up to a large ship engine's, phases of a few
+# hundred turns, up to 1000 harmonics.
+ORDER = (1e-3, 1000.0)
+TORQUE = 1e7  # N m, |mean| and |amplitude|
+PHASE = 1e3  # rad, |phase|
+MAX_HARMONICS = 1000
 
 
 class HarmonicTorque:
@@ -20,12 +28,15 @@ class HarmonicTorque:
     full load and scaled in proportion to the load."""
 
     def __init__(self, mean: float, harmonics: Iterable[Sequence[float]]):
-        self.mean = finite('torque.mean', mean)
+        self.mean = in_range('torque.mean', mean, -TORQUE, TORQUE, 'N m')
         self.harmonics = []
         for i, h in enumerate(harmonics):
-            order = in_range(f'torque.harmonics[{i}].order', h[0], 0.0, 1000.0, low_open=True)
-            amplitude = finite(f'torque.harmonics[{i}].amplitude', h[1])
-            phase = finite(f'torque.harmonics[{i}].phase', h[2])
+            if i >= MAX_HARMONICS:
+                raise InputError('torque.harmonics', f'at most {MAX_HARMONICS} harmonics')
+            order = in_range(f'torque.harmonics[{i}].order', h[0], *ORDER)
+            amplitude = in_range(f'torque.harmonics[{i}].amplitude', h[1], -TORQUE, TORQUE,
+                                 'N m')
+            phase = in_range(f'torque.harmonics[{i}].phase', h[2], -PHASE, PHASE, 'rad')
             self.harmonics.append((order, amplitude, phase))
 
     @classmethod
@@ -33,13 +44,16 @@ class HarmonicTorque:
         """From ``{mean: N m, harmonics: [{order, amplitude, phase}, ...]}``."""
         if not isinstance(config, dict):
             raise InputError(field, 'must be a mapping with mean and harmonics')
-        unknown = set(config) - {'mean', 'harmonics'}
+        unknown = [key for key in config if key not in ('mean', 'harmonics')]
         if unknown:
-            raise InputError(f'{field}.{sorted(unknown)[0]}',
+            raise InputError(f'{field}.{shown(unknown[0], quote=False)}',
                              'unknown key (allowed: mean, harmonics)')
         harmonics = config.get('harmonics', [])
         if not isinstance(harmonics, list):
             raise InputError(f'{field}.harmonics', 'must be a list of {order, amplitude, phase}')
+        if len(harmonics) > MAX_HARMONICS:
+            raise InputError(f'{field}.harmonics', f'must hold at most {MAX_HARMONICS} '
+                                                   f'harmonics, got {len(harmonics)}')
         rows = []
         for i, h in enumerate(harmonics):
             if not isinstance(h, dict) or set(h) - {'order', 'amplitude', 'phase'} \
@@ -57,7 +71,7 @@ class HarmonicTorque:
         """Torque (N m) at the crank angle ``angle`` (rad: a float, or an array); ``speed``
         (rad/s) does not enter."""
         cos = math.cos if isinstance(angle, float) else np.cos
-        total = self.mean
+        total = self.mean if isinstance(angle, float) else np.full(np.shape(angle), self.mean)
         for order, amplitude, phase in self.harmonics:
             total = total + amplitude * cos(order * angle + phase)
         return load * total

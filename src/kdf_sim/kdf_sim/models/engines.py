@@ -16,7 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from kdf_sim.common.units import DEG, RPM
-from kdf_sim.common.validation import InputError
+from kdf_sim.common.validation import InputError, shown
 from kdf_sim.models.engine import SliderCrankEngine
 from kdf_sim.models.pressure import (
     Cylinder,
@@ -74,7 +74,7 @@ ENGINES: dict[str, Callable[[], SliderCrankEngine]] = {
 
 def builtin_engine(name: str) -> SliderCrankEngine:
     """The built-in engine called ``name``."""
-    if name not in ENGINES:
-        raise InputError('engine', f'{name!r} is not a built-in engine '
+    if not isinstance(name, str) or name not in ENGINES:
+        raise InputError('engine', f'{shown(name)} is not a built-in engine '
                                    f'(known: {", ".join(sorted(ENGINES))})')
     return ENGINES[name]()

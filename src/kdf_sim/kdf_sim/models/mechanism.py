@@ -16,7 +16,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kdf_sim.common.validation import InputError, in_range, positive
+from kdf_sim.common.validation import InputError, in_range, shown
+
+# Physical ranges of the design parameters (m, kg, kg m^2): from a model's to a ship engine's.
+LENGTH = (1e-4, 10.0)  # m: r_cg, r_pg, crank_radius, rod_length
+FLYWHEEL = (1e-6, 1e4)  # kg m^2
+MASS = (0.0, 1e4)  # kg or kg m^2: the other masses and inertias
+LENGTHS = ('r_cg', 'r_pg', 'crank_radius', 'rod_length')
+MASS_UNITS = {'flywheel': 'kg m^2', 'planet_mass': 'kg', 'planet_inertia': 'kg m^2',
+              'pin_mass': 'kg', 'rod_mass': 'kg', 'rod_inertia': 'kg m^2',
+              'counterweight_inertia': 'kg m^2'}
+
+
+def parameter_range(name: str) -> tuple[float, float, str]:
+    """(low, high, unit) of a design parameter by name (a length, a mass, an inertia,
+    ``rod_centre``); KeyError for another name."""
+    if name in LENGTHS:
+        return (*LENGTH, 'm')
+    if name == 'rod_centre':
+        return 0.0, 1.0, ''
+    return (*(FLYWHEEL if name == 'flywheel' else MASS), MASS_UNITS[name])
 
 # Least distance of the transmission angle from a toggle position (|cos| = 1) that is
 # accepted: at a toggle psi' is infinite and the mechanism jams.
@@ -34,12 +53,13 @@ class Geometry:
     branch: int = 1
 
     def __post_init__(self):
-        positive('mechanism.r_cg', self.r_cg, 'm')
-        positive('mechanism.r_pg', self.r_pg, 'm')
-        positive('mechanism.crank_radius', self.crank_radius, 'm')
-        positive('mechanism.rod_length', self.rod_length, 'm')
-        if self.branch not in (1, -1):
-            raise InputError('mechanism.branch', f'must be +1 or -1, got {self.branch!r}')
+        for name in LENGTHS:  # kept as floats: a value may come as text from a file
+            object.__setattr__(self, name, in_range(f'mechanism.{name}', getattr(self, name),
+                                                    *LENGTH, 'm'))
+        if isinstance(self.branch, bool) or not isinstance(self.branch, (int, float)) \
+                or self.branch not in (1, -1):
+            raise InputError('mechanism.branch', f'must be +1 or -1, got {shown(self.branch)}')
+        object.__setattr__(self, 'branch', int(self.branch))
 
     @property
     def ratio(self) -> float:
@@ -168,11 +188,9 @@ class Masses:
     counterweight_inertia: float = 0.0
 
     def __post_init__(self):
-        positive('masses.flywheel', self.flywheel, 'kg m^2')
-        for name in ('planet_mass', 'planet_inertia', 'pin_mass', 'rod_mass', 'rod_inertia',
-                     'counterweight_inertia'):
-            in_range(f'masses.{name}', getattr(self, name), 0.0, 1e4)
-        in_range('masses.rod_centre', self.rod_centre, 0.0, 1.0)
+        for name in (*MASS_UNITS, 'rod_centre'):  # kept as floats, as Geometry's
+            object.__setattr__(self, name, in_range(f'masses.{name}', getattr(self, name),
+                                                    *parameter_range(name)))
 
 
 @dataclass

@@ -9,23 +9,32 @@ from kdf_sim.common.config import check_sections, section
 from kdf_sim.common.units import RPM
 from kdf_sim.common.validation import InputError, finite, in_range
 
+# Physical ranges: sim time from 0 to the longest run (s), the engine speeds of the models
+# (rpm), and at most 10^5 breakpoints (a drive cycle at 10 Hz for almost three hours).
+TIME = (0.0, 1e6)
+SPEED_RPM = (1.0, 20000.0)
+MAX_BREAKPOINTS = 100_000
+
 
 class Profile:
     """Speed (rad/s) and load (fraction of full load) against time (s)."""
 
     def __init__(self, time: Iterable[float], speed_rpm: Iterable[float], load: Iterable[float]):
         time, speed_rpm, load = list(time), list(speed_rpm), list(load)
+        if max(len(time), len(speed_rpm), len(load)) > MAX_BREAKPOINTS:
+            raise InputError('profile', f'at most {MAX_BREAKPOINTS} breakpoints, got '
+                                        f'{max(len(time), len(speed_rpm), len(load))}')
         if not (len(time) == len(speed_rpm) == len(load)) or not time:
             counts = f'{len(time)}, {len(speed_rpm)}, {len(load)}'
             raise InputError('profile', 'time, speed_rpm and load need the same number of entries '
                                         f'(at least 1), got {counts}')
-        self.time = [finite(f'profile.time[{i}]', t) for i, t in enumerate(time)]
+        self.time = [in_range(f'profile.time[{i}]', t, *TIME, 's') for i, t in enumerate(time)]
         for i in range(1, len(self.time)):
             if self.time[i] < self.time[i - 1]:
                 raise InputError(f'profile.time[{i}]', 'must not decrease, '
                                  f'got {self.time[i]:g} s after {self.time[i - 1]:g} s')
-        self.speed = [in_range(f'profile.speed_rpm[{i}]', n, 0.0, 20000.0, 'rpm', low_open=True)
-                      * RPM for i, n in enumerate(speed_rpm)]
+        self.speed = [in_range(f'profile.speed_rpm[{i}]', n, *SPEED_RPM, 'rpm') * RPM
+                      for i, n in enumerate(speed_rpm)]
         self.load = [in_range(f'profile.load[{i}]', x, 0.0, 1.0) for i, x in enumerate(load)]
 
     @classmethod
@@ -64,10 +73,10 @@ def scenario_from_config(config: dict) -> dict:
     keys = ('time', 'speed_rpm', 'load')
     profile = section(run, 'profile', set(keys), keys, 'run')
     try:
-        checked = Profile(*(as_list(f'run.profile.{key}', profile[key]) for key in keys))
+        checked = Profile(*(as_list(f'profile.{key}', profile[key]) for key in keys))
     except InputError as error:
         raise error.within('profile', 'run.profile') from None
-    duration = in_range('run.duration', run.get('duration', checked.end_time), 0.0, 1e6, 's',
+    duration = in_range('run.duration', run.get('duration', checked.end_time), *TIME, 's',
                         low_open=True)
     return {'profile.time': checked.time, 'profile.speed_rpm': [w / RPM for w in checked.speed],
             'profile.load': checked.load, 'duration': duration}

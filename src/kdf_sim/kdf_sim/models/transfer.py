@@ -16,7 +16,16 @@ import numpy as np
 from scipy.integrate import cumulative_simpson, simpson
 from scipy.optimize import brentq
 
-from kdf_sim.common.validation import InputError, in_range, positive
+from kdf_sim.common.units import RPM
+from kdf_sim.common.validation import InputError, in_range, integer
+
+# The physical ranges of the inputs: a flywheel from a watch's to a ship engine's, the engine
+# speeds of the models (rpm), a period at least that of the highest order (1000) and at most
+# two four-stroke cycles; up to 10^6 angles (about 100 MB of arrays).
+INERTIA = (1e-6, 1e4)  # kg m^2
+SPEED_RPM = (1.0, 20000.0)
+PERIOD = (2 * math.pi / 1000, 8 * math.pi)  # rad
+POINTS = (11, 10 ** 6)
 
 
 @dataclass
@@ -58,10 +67,10 @@ def ideal_transfer(torque: Callable[[np.ndarray], np.ndarray], inertia: float, s
     """Transfer function for the demand ``torque(phi)`` (N m, vectorised in ``phi``) with
     period ``period`` (rad), flywheel ``inertia`` (kg m^2) at crank speed ``speed`` (rad/s),
     on ``points`` angles."""
-    inertia = positive('inertia', inertia, 'kg m^2')
-    speed = positive('speed', speed, 'rad/s')
-    period = in_range('period', period, 0.0, 8 * math.pi, 'rad', low_open=True)
-    points = int(in_range('points', points, 11, 10 ** 7))
+    inertia = in_range('inertia', inertia, *INERTIA, 'kg m^2')
+    speed = in_range('speed', speed, SPEED_RPM[0] * RPM, SPEED_RPM[1] * RPM, 'rad/s')
+    period = in_range('period', period, *PERIOD, 'rad')
+    points = integer('points', points, *POINTS)
     points += 1 - points % 2  # Simpson's rule wants an odd count
     phi = np.linspace(0.0, period, points)
     demand = np.asarray(torque(phi), dtype=float)

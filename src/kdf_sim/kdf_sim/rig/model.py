@@ -7,6 +7,7 @@ carrier, and the mechanism with backlash in the tooth engagement of planet and c
 Signals as measured on the rig: torque-sensor torque, rod force, carrier angle, stand
 flywheel acceleration (and, for completeness, the other states)."""
 import bisect
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
 
@@ -29,6 +30,12 @@ BOUNDS = {
     'speed_kp': (0.0, 1e4), 'speed_ki': (0.0, 1e5), 'drive_inertia': (0.1, 100.0),
     'carrier_inertia': (1e-4, 1.0),
 }
+# The bounds of the other parameters (a motor, a regularisation, an angle): beyond them a value
+# is a mistake of units, not a rig (the lower bounds of the first two are open).
+LIMITS = {'torque_limit': (0.0, 1e5), 'slip_speed': (0.0, 100.0), 'drive_damping': (0.0, 100.0),
+          'phase': (-2 * math.pi, 2 * math.pi)}
+# Integrator steps (s): the finest that still finishes, the coarsest that can resolve anything.
+STEP_RANGE = (1e-7, 1e-3)
 
 
 @dataclass(frozen=True)
@@ -68,11 +75,12 @@ class RigParameters:
                 in_range(f'rig.{f.name}', value, low, high)
             elif f.name == 'eccentricity':
                 in_range('rig.eccentricity', value, 0.0, self.design.eccentricity_max, 'm')
-            elif f.name == 'drive_damping':
-                in_range('rig.drive_damping', value, 0.0, 100.0)
+            elif f.name in LIMITS:
+                low, high = LIMITS[f.name]
+                in_range(f'rig.{f.name}', value, low, high, low_open=f.name != 'drive_damping')
             else:
                 positive(f'rig.{f.name}', value)
-        finite('rig.phase', self.phase)
+        in_range('rig.phase', self.phase, *LIMITS['phase'], 'rad')
 
     def with_values(self, **values: float | Design) -> 'RigParameters':
         """A copy with some fields changed (names as the fields); InputError for others."""
@@ -182,19 +190,34 @@ class SpeedSchedule:
         return sorted(set(self.time))
 
 
+class Diverged(InputError):
+    """The integration ran away: the step too large for the stiffest mode of these parameters
+    (the tooth contact's near 850 Hz with the built-in ones), or parameters that drive the model
+    to infinity. ``time`` is the rig time (s, the settling negative), ``step`` the step (s)."""
+
+    def __init__(self, time: float, step: float):
+        super().__init__('step', f'the rig model diverged at t = {time:.4g} s with a step of '
+                                 f'{step:.3g} s (too large for these parameters)')
+        self.time, self.step = time, step
+
+
 class RigRun:
     """A run of the rig model: ``advance(n)`` integrates ``n`` sample periods and returns the
     signals sampled at their ends (dict of arrays, time first). The first ``settle`` s (the
     start transient: the play closing, the controller finding its torque) are run first and
-    not returned; sample times count from the end of the settling."""
+    not returned; sample times count from the end of the settling. The step is the largest
+    whole fraction of the sample period not above ``step``. A run that diverges raises
+    ``Diverged``; the work is done in pieces of at most 0.1 s, so that Ctrl-C is taken between
+    them."""
 
     def __init__(self, rig: RigParameters, schedule: SpeedSchedule, sample_rate: float = 10_000.0,
                  step: float = STEP, settle: float = 1.0):
         self.rig = rig
         self.schedule = schedule
         self.sample_rate = in_range('sample_rate', sample_rate, 10.0, 1e6, 'Hz')
-        positive('step', step, 's')
-        self.every = max(1, int(round(1.0 / (self.sample_rate * step))))
+        in_range('step', step, *STEP_RANGE, 's')
+        # Whole steps a sample period, the step at most the one asked (to the rounding of a rate).
+        self.every = max(1, math.ceil(1.0 / (self.sample_rate * step) - 1e-6))
         self.step = 1.0 / (self.sample_rate * self.every)
         self.p = rig.vector()
         self.breaks = np.array(schedule.breaks())
@@ -204,8 +227,22 @@ class RigRun:
         # The settling runs at the schedule's first set-point; sample times start after it.
         self.p[core.REF_SPEED] = schedule.speed(0.0)
         self.p[core.REF_SLOPE], self.p[core.REF_TIME] = 0.0, 0.0
-        core.integrate(self.p, self.y, self.step, int(round(settle / self.step)))
+        steps, piece = int(round(settle / self.step)), max(1, int(0.1 / self.step))
+        for done in range(0, steps, piece):
+            self._checked(done * self.step - settle, core.integrate, self.p, self.y, self.step,
+                          min(piece, steps - done))
         self.y[core.TIME] = 0.0
+
+    def _checked(self, time: float, work: Callable, *args: object) -> None:
+        """``work(*args)``, a compiled integration of ``self.y`` from rig time ``time`` (s);
+        Diverged if the state leaves the finite numbers (or the compiled code divides by zero
+        on the way)."""
+        try:
+            work(*args)
+        except ZeroDivisionError:
+            raise Diverged(time, self.step) from None
+        if not np.isfinite(self.y).all():
+            raise Diverged(time, self.step)
 
     def advance(self, samples: int) -> dict[str, np.ndarray]:
         """The signals (SI) of the next ``samples`` sample periods, by name, ``time`` (s)
@@ -223,9 +260,12 @@ class RigRun:
             self.p[core.REF_SPEED] = self.schedule.speed(t0)
             self.p[core.REF_SLOPE] = self.schedule.slope(t0)
             self.p[core.REF_TIME] = t0
-            core.record(self.p, self.y, self.step, self.every, span, rows[done:done + span])
+            self._checked(t0, core.record, self.p, self.y, self.step, self.every, span,
+                          rows[done:done + span])
             done += span
             self.sample += span
+        if not np.isfinite(rows).all():  # a finite state the mechanism cannot measure
+            raise Diverged((self.sample - samples) / self.sample_rate, self.step)
         signals = {'time': (np.arange(self.sample - samples, self.sample) + 1) / self.sample_rate}
         signals.update({name: rows[:, i] for i, name in enumerate(SIGNALS)})
         return signals
@@ -266,6 +306,16 @@ class RigModes:
     eigenfrequencies_hz: np.ndarray
     damping_ratios: np.ndarray
     shapes: np.ndarray
+
+    @property
+    def coupling_hz(self) -> float:
+        """The first mode in which drive and carrier swing against each other (the coupling's,
+        55 Hz built in), passing over a slow mode of the speed controller that oscillates at
+        high speeds; NaN if there is none."""
+        for frequency, shape in zip(self.eigenfrequencies_hz, self.shapes.T, strict=True):
+            if shape[0] * shape[1] < 0:
+                return float(frequency)
+        return float(self.eigenfrequencies_hz[0]) if self.eigenfrequencies_hz.size else math.nan
 
 
 LINEAR_STATES = (core.THETA, core.PHI, core.PLANET, core.W_THETA, core.W_PHI, core.W_PLANET,

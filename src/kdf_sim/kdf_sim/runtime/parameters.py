@@ -1,5 +1,7 @@
 """The sim's parameters as data (``PARAMETERS``, declared on the node by
 ``kdf_sim.ros.parameters.declare``), and the simulation they configure."""
+import re
+
 from kdf_sim.common.config import load_config
 from kdf_sim.common.parameters import ParameterSpec
 from kdf_sim.common.validation import InputError
@@ -89,7 +91,8 @@ def resolved(values: dict) -> dict:
         if isinstance(spec.default, list):
             values[spec.name] = list(values[spec.name])  # ROS gives arrays of its own
     if values['scenario_file']:
-        values.update(scenario_from_config(load_config(values['scenario_file'])))
+        values.update(scenario_from_config(load_config(values['scenario_file'],
+                                                       'scenario_file')))
     counts = {len(values[f'torque.{key}']) for key in ('orders', 'amplitudes', 'phases')}
     if len(counts) != 1:
         raise InputError('torque', 'orders, amplitudes and phases need the same number of entries')
@@ -101,22 +104,32 @@ def build_simulation(values: dict) -> Simulation:
     one or harmonic), its KDF design (by name, else the engine's, else the default one)
     with the actuators' travel, the profile and the driveline."""
     if values['engine'] == 'harmonic':
-        engine = HarmonicTorque(values['torque.mean'], list(zip(
-            values['torque.orders'], values['torque.amplitudes'], values['torque.phases'],
-            strict=True)))
+        try:
+            engine = HarmonicTorque(values['torque.mean'], list(zip(
+                values['torque.orders'], values['torque.amplitudes'], values['torque.phases'],
+                strict=True)))
+        except InputError as error:  # named as the parameters: torque.orders[i], ...
+            raise InputError(re.sub(r'^torque\.harmonics\[(\d+)\]\.(\w+)$', r'torque.\2s[\1]',
+                                    error.field), error.message) from None
     else:
         engine = builtin_engine(values['engine'])
     design_name = values['design'] or (values['engine'] if values['engine'] in DESIGNS
                                        else DEFAULT_DESIGN)
-    design = builtin_design(design_name)
+    try:
+        design = builtin_design(design_name)
+    except InputError as error:
+        raise error.within('engine', 'design') from None
     e_max = values['actuator.eccentricity_max'] or design.eccentricity_max
+    try:
+        design = design.with_parameters(eccentricity_max=e_max)
+    except InputError as error:
+        raise error.within('design.eccentricity_max', 'actuator.eccentricity_max') from None
     eccentricity, phase = actuators(e_max, values['actuator.eccentricity_rate_limit'],
                                     values['actuator.phase_rate_limit'],
                                     values['actuator.time_constant'])
     profile = Profile(values['profile.time'], values['profile.speed_rpm'], values['profile.load'])
-    simulation = Simulation(engine, values['device'],
-                            design.with_parameters(eccentricity_max=e_max), profile,
-                            eccentricity, phase, values['step_size'],
+    simulation = Simulation(engine, values['device'], design, profile, eccentricity, phase,
+                            values['step_size'],
                             Driveline(dyno_bandwidth=values['dyno_bandwidth']),
                             values['load_side'])
     simulation.model.excitation_gain = values['engine_gain']
