@@ -2,6 +2,7 @@
 the machine (1: a full or closed stdout, a disk), Ctrl-C (130), SIGTERM (143), and an error
 kdf did not foresee (1, its traceback in a log file the line names, never on the screen)."""
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -84,3 +85,24 @@ def test_a_closed_stderr_does_not_break_a_command(config):
     result = subprocess.run(' '.join(KDF + ['transfer', '--config', str(config), '--json'])
                             + ' 2>&-', shell=True, capture_output=True, text=True, timeout=60)
     assert result.returncode == 0 and result.stdout.startswith('{"feasible": true')
+
+
+def test_ros_arguments_to_a_command_without_nodes_are_refused(capsys, config):
+    assert cli.main(['transfer', '--config', str(config), '--ros-args', '-p', 'x:=1']) == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        'kdf transfer: --ros-args: this command starts no ROS node (ROS arguments go to run, '
+        'node, replay)']
+
+
+@pytest.mark.parametrize('ros, line', [
+    (['-p', 'duration'], "error: --ros-args: -p 'duration': must be NAME:=VALUE"),
+    (['--params-file', '/nonexistent.yaml'], 'error: --params-file /nonexistent.yaml: no such'),
+])
+def test_a_node_started_as_ros2_run_checks_its_ros_arguments(ros, line):
+    # The console script ros2 run starts: rcl's own error would be a traceback.
+    sim_node = Path(sys.executable).parent / 'sim_node'
+    result = subprocess.run([str(sim_node), '--ros-args', *ros], capture_output=True, text=True,
+                            timeout=60)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(line), result.stderr

@@ -500,10 +500,6 @@ def test_order_track_checks_at_the_edges():
     assert order_track_problem(200.0, [3.0], [-1.0], [NAN], 1.5) is None  # not the main order
 
 
-@pytest.mark.xfail(strict=True, reason='kdf_analysis/orders/tracker.py (not in this scope): '
-                   'OrderTracker._complete_windows pairs a window with the last by '
-                   'math.isclose(start - previous start, hop) at rel 1e-9, which fails once the '
-                   'angle\'s resolution is coarser (beyond about 1e8-1e9 rad): no estimate at all')
 def test_a_shaft_past_1e9_rad_is_tracked():
     # 1e9 rad is 37 days at 3000 rpm: a rig or sim left running, or a bag of one.
     tracker = OrderTracker([1.5, 3.0], CYCLE, REVOLUTION)

@@ -37,6 +37,8 @@ from kdf_sim.common.validation import InputError, shown
 
 COMMANDS = (run, transfer, synth, table, sweep, orders, accuracy, replay, rig, estimate,
             validate_rig, recover, bench, node)
+# The commands that take ROS arguments (bench checks and refuses them itself).
+ROS_COMMANDS = {command.__name__ for command in (run, replay, node, bench)}
 
 
 def split_ros_args(argv):
@@ -75,6 +77,9 @@ def main(argv=None):
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         args = build_parser().parse_args(own)
+        if ros and args.main.__module__ not in ROS_COMMANDS:
+            raise UsageError(f'kdf {args.command}: --ros-args: this command starts no ROS node '
+                             '(ROS arguments go to run, node, replay)')
         code = args.main(args, ros)
         sys.stdout.flush()  # a full or closed stdout fails here, not at exit
         return code

@@ -66,8 +66,11 @@ class OrderTracker:
     def reset(self) -> None:
         """Forgets all samples (after a time jump or a gap)."""
         self._t, self._a, self._x = [], [], []
-        self._start = None
-        self._previous = None  # (start, mean) of the last window, for the trend
+        # Windows start at whole multiples of the hop: counted, so that a window's neighbour
+        # is found however coarse the angle's resolution (past 1e9 rad a difference of starts
+        # is no longer the hop to 1e-9).
+        self._index = None  # of the next window: it starts at index * hop_angle
+        self._previous = None  # (index, mean) of the last window, for the trend
 
     def feed(self, time: ArrayLike, angle: ArrayLike, value: ArrayLike) -> list[OrderEstimate]:
         """Adds samples (scalars or arrays of equal length); returns the estimates of the
@@ -98,31 +101,31 @@ class OrderTracker:
         if self._t and (ti <= self._t[-1] or ai < self._a[-1]
                         or ai - self._a[-1] > self.window_angle):
             self.reset()
-        if self._start is None:
-            self._start = math.ceil(ai / self.hop_angle) * self.hop_angle
+        if self._index is None:
+            self._index = math.ceil(ai / self.hop_angle)
         self._t.append(ti)
         self._a.append(ai)
         self._x.append(xi)
-        return ai >= self._start + self.window_angle
+        return ai >= self._index * self.hop_angle + self.window_angle
 
     def _complete_windows(self):
         estimates = []
         t, a, x = (np.array(v) for v in (self._t, self._a, self._x))
-        while a[-1] >= self._start + self.window_angle:
-            end = self._start + self.window_angle
-            mean = window_mean(t, a, x, self._start, end)
+        while a[-1] >= self._index * self.hop_angle + self.window_angle:
+            start = self._index * self.hop_angle
+            end = start + self.window_angle
+            mean = window_mean(t, a, x, start, end)
             # The signal's trend (a speed rising in a run-up) from the means of this window and
             # the last: means are blind to every order, so the estimate is too.
             # The first window after a start has no such pair: it only seeds the next one's
             # trend.
-            if self._previous is not None and math.isclose(self._start - self._previous[0],
-                                                           self.hop_angle):
+            if self._previous is not None and self._previous[0] == self._index - 1:
                 trend = (mean - self._previous[1]) / self.hop_angle
-                estimates.append(window_orders(t, a, x, self._start, end, self.orders, trend))
-            self._previous = (self._start, mean)
-            self._start += self.hop_angle
+                estimates.append(window_orders(t, a, x, start, end, self.orders, trend))
+            self._previous = (self._index, mean)
+            self._index += 1
         # Keep the samples from the last one at or before the next window's start.
-        first = max(0, int(np.searchsorted(a, self._start, side='right')) - 1)
+        first = max(0, int(np.searchsorted(a, self._index * self.hop_angle, side='right')) - 1)
         self._t, self._a, self._x = self._t[first:], self._a[first:], self._x[first:]
         return estimates
 

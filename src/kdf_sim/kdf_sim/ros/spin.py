@@ -114,5 +114,14 @@ def run_node(node_class, args):
 
 
 def node_main(node_class, args=None):
-    """Entry point of one node: ``ros2 run <pkg> <node> --ros-args ...``."""
-    sys.exit(run_node(node_class, sys.argv if args is None else args))
+    """Entry point of one node: ``ros2 run <pkg> <node> --ros-args ...``. The ROS arguments
+    are checked first (``kdf_sim.ros.arguments``): a bad one is one line and exit 2, not
+    rcl's traceback."""
+    from kdf_sim.ros.arguments import check
+    args = sys.argv if args is None else args
+    try:
+        check(args[1:], program=args[0] if args else 'kdf')
+    except InputError as error:
+        print(f'error: {error}', file=sys.stderr)
+        sys.exit(2)
+    sys.exit(run_node(node_class, args))
