@@ -4,6 +4,13 @@ import os
 import random
 
 import pytest
+from hypothesis import settings
+
+# The fuzz tests run the same examples on every run (a red CI must be reproducible, and main
+# never red by chance); deeper searches: HYPOTHESIS_PROFILE=explore.
+settings.register_profile('kdf', derandomize=True, database=None, deadline=None)
+settings.register_profile('explore', derandomize=False, database=None, deadline=None)
+settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'kdf'))
 
 # Before rclpy creates any participant: discovery on localhost only.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'

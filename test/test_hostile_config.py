@@ -527,10 +527,11 @@ FUZZ = settings(max_examples=150, deadline=None, database=None,
 
 def outcome(read):
     """Runs ``read()`` with numerical warnings as errors (a warning is a line on stderr): a
-    value or an InputError, never another exception."""
+    value or an InputError, never another exception. Underflow is no warning (numpy ignores
+    it by default: a torque of 1e-300 N m rounds to zero harmlessly)."""
     with warnings.catch_warnings():
         warnings.simplefilter('error')
-        with np.errstate(all='raise'):
+        with np.errstate(over='raise', invalid='raise', divide='raise', under='ignore'):
             try:
                 return read()
             except InputError as error:
