@@ -336,8 +336,8 @@ def test_soak_outputs_are_checked_before_the_run(tmp_path):
     ('speed_rpm: {start: 600, stop: 4000, count: 2000}\n  load: {start: 0, stop: 1, count: 11}'
      '\n  points: 100000', 'table.points: 22000 grid points x 100000 angles'),
     ('speed_rpm: {start: 1000, stop: 2000, count: 2.5}', 'table.speed_rpm.count: must be a whole'),
-    ('points: 100.5', 'table.points: must be a whole number, got 100.5'),
-    ('workers: 2.5', 'table.workers: must be a whole number, got 2.5'),
+    ('points: 100.5', 'table.points: must be a whole number in [16, 100000], got 100.5'),
+    ('workers: 2.5', 'table.workers: must be a whole number in [1, 64], got 2.5'),
     ('workers: 0', 'table.workers: must be in [1, 64], got 0'),
     ('speed_rpm: [a, b]', "table.speed_rpm[0]: must be a number, got 'a'"),
     ('speed_rpm: {start: a, stop: 2000, count: 3}', 'table.speed_rpm.start: must be a number'),

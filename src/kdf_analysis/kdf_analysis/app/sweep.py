@@ -1,9 +1,9 @@
 """``kdf sweep``: the paper's Fig. 6, main-order vibration over speed for KDF, DMF and SMF (or,
 with ``--device none``, the vibratory torques of the 6-cylinder's crankshaft)."""
-from kdf_analysis.app.table import same_file, whole
+from kdf_analysis.app.table import same_file
 from kdf_sim.common.outputs import output_file
 from kdf_sim.common.progress import Progress
-from kdf_sim.common.validation import InputError, in_range
+from kdf_sim.common.validation import InputError, in_range, integer
 
 # The work a sweep may ask for: steady states (speeds x devices x loads; 35 x 5 x 2 take 8 s,
 # this bound about four minutes on two cores).
@@ -49,7 +49,7 @@ def speed_grid(args, chain):
                                             else (800.0, 4000.0, 35))
     in_range('--speed-rpm START', start, 0.0, 20000.0, 'rpm', low_open=True)
     in_range('--speed-rpm STOP', stop, start, 20000.0, 'rpm', low_open=True)
-    return rpm_grid(start, stop, whole('--speed-rpm COUNT', count, 2, 1000))
+    return rpm_grid(start, stop, integer('--speed-rpm COUNT', count, 2, 1000))
 
 
 def check_work(speeds, devices, loads):
@@ -80,7 +80,7 @@ def main(args, ros):
         in_range(f'--load[{i}]', load, 0.0, 1.0)
     if chain and len(loads) > 1:
         raise InputError('--load', 'the crankshaft check (--device none) takes one load')
-    workers = whole('--workers', args.workers, 1, 64)
+    workers = integer('--workers', args.workers, 1, 64)
     if not chain and 'none' in devices:
         raise InputError('--device', 'none (the crankshaft check) runs alone')
     speeds = speed_grid(args, chain)

@@ -3,7 +3,7 @@ from kdf_analysis.app.common import design_from, emit
 from kdf_sim.common.config import check_sections, load_config, section
 from kdf_sim.common.outputs import output_file
 from kdf_sim.common.progress import Progress
-from kdf_sim.common.validation import InputError, finite, in_range
+from kdf_sim.common.validation import InputError, finite, integer
 
 
 def add_parser(commands):
@@ -26,14 +26,6 @@ def add_parser(commands):
     return parser
 
 
-def whole(field, value, low, high):
-    """``value`` as an int within [low, high]; InputError unless it is a whole number."""
-    number = in_range(field, value, low, high)
-    if number != int(number):
-        raise InputError(field, f'must be a whole number, got {number:g}')
-    return int(number)
-
-
 def axis(spec, field, default):
     """An axis of the table section: a list of values, or {start, stop, count}."""
     import numpy as np
@@ -43,7 +35,7 @@ def axis(spec, field, default):
         extra = set(value) - {'start', 'stop', 'count'}
         if extra or len(value) != 3:
             raise InputError(where, 'must be a list of values or {start, stop, count}')
-        count = whole(f'{where}.count', value['count'], 2, 10000)
+        count = integer(f'{where}.count', value['count'], 2, 10000)
         return np.linspace(finite(f'{where}.start', value['start']),
                            finite(f'{where}.stop', value['stop']), count)
     if not isinstance(value, list):
@@ -81,10 +73,10 @@ def main(args, ros):
     speeds = axis(spec, 'speed_rpm', {'start': 600.0, 'stop': 4000.0, 'count': 30})
     loads = axis(spec, 'load', {'start': 0.0, 'stop': 1.0, 'count': 11})
     if args.workers is not None:
-        workers = whole('--workers', args.workers, 1, 64)
+        workers = integer('--workers', args.workers, 1, 64)
     else:
-        workers = whole('table.workers', spec.get('workers', 2), 1, 64)
-    points = whole('table.points', spec.get('points', 360), 16, 10 ** 5)
+        workers = integer('table.workers', spec.get('workers', 2), 1, 64)
+    points = integer('table.points', spec.get('points', 360), 16, 10 ** 5)
     try:
         check_size(len(speeds), len(loads), points)
     except InputError as error:
