@@ -155,8 +155,14 @@ def test_a_node_killed_and_restarted_the_others_keep_running(name, ros_context, 
                           and len(tracks) > 2, timeout=60)
         processes[name].send_signal(signal.SIGKILL)
         processes[name].wait(timeout=20)
-        # Judged by sim-time stamps, not by counts: this listener may lag the graph by a while.
-        spin_until(executor, lambda: False, timeout=2.5)
+        # Judged by sim-time stamps, not by counts or wall time: this listener may lag the graph
+        # by a while (on a loaded machine 2.5 s of wall time showed only 1.2 s of sim time), so
+        # it listens until it has seen 2.5 s of sim time pass since the killed node's last output.
+        def last_output():
+            if name == 'control':
+                return max(stamp(c, 'input_stamp') for c in commands)
+            return stamp(tracks[-1])
+        spin_until(executor, lambda: stamp(states[-1]) - last_output() > 2.5e9, timeout=20)
         assert all(p.poll() is None for key, p in processes.items() if key != name)
         last_sample = stamp(states[-1])
         if name == 'control':
