@@ -24,6 +24,7 @@ from kdf_sim.common.outputs import write_file
 from kdf_sim.common.units import RPM
 from kdf_sim.common.validation import InputError
 from kdf_sim.models.designs import Design
+from kdf_sim.models.engine import SliderCrankEngine
 from kdf_sim.models.engines import builtin_engine
 from kdf_sim.models.mechanism import Geometry, Masses
 
@@ -104,14 +105,9 @@ def check_size(speeds: int, loads: int, points: int) -> None:
                                    'smaller grid)')
 
 
-_ENGINE = {}
-
-
 def _worker_row(job):
     """One speed row, loads in order, each fit started from the previous one."""
-    design, speed_rpm, loads, points = job
-    engine = _ENGINE.get(design.engine) or _ENGINE.setdefault(design.engine,
-                                                              builtin_engine(design.engine))
+    engine, design, speed_rpm, loads, points = job
     phi = period_angles(design, points)
     speed = speed_rpm * RPM
     row, start = [], None
@@ -126,15 +122,17 @@ def _worker_row(job):
 
 
 def build_table(design: Design, speeds_rpm: ArrayLike, loads: ArrayLike, points: int = 360,
-                workers: int = 2,
-                progress: Callable[[int, int], None] | None = None) -> LookupTable:
-    """Synthesises eccentricity and phase over the grid; ``progress(done, total)`` is
-    called as speed rows complete. Rows run in ``workers`` processes."""
+                workers: int = 2, progress: Callable[[int, int], None] | None = None,
+                engine: SliderCrankEngine | None = None) -> LookupTable:
+    """Synthesises eccentricity and phase over the grid for ``engine`` (default: the built-in
+    engine the design names); ``progress(done, total)`` is called as speed rows complete.
+    Rows run in ``workers`` processes (the engine is sent to them: it pickles)."""
     speeds_rpm = _axis('speed_rpm', speeds_rpm, 1.0, 20000.0)
     loads = _axis('load', loads, 0.0, 1.0)
     check_size(speeds_rpm.size, loads.size, points)
-    builtin_engine(design.engine)  # a bad engine name fails here, in one line
-    jobs = [(design, float(n), loads.tolist(), points) for n in speeds_rpm]
+    # A bad engine name fails here, in one line, before any work.
+    engine = builtin_engine(design.engine) if engine is None else engine
+    jobs = [(engine, design, float(n), loads.tolist(), points) for n in speeds_rpm]
     rows = run_jobs(_worker_row, jobs, workers, progress)
     grid = np.array(rows, dtype=object)
     return LookupTable(engine=design.engine, design=design, speed_rpm=speeds_rpm, load=loads,
@@ -159,9 +157,10 @@ def _axis(field, values, low, high):
 
 
 def design_lookup(design: Design, speed_start_rpm: float, speed_stop_rpm: float,
-                  workers: int = 2) -> Lookup:
-    """The lookup of a table built for ``design`` over the speed range (30 speeds, rpm) and
-    the loads 0 .. 1 (11): the schedule of a sweep that is not given a table file."""
+                  workers: int = 2, engine: SliderCrankEngine | None = None) -> Lookup:
+    """The lookup of a table built for ``design`` (on ``engine``, default the built-in one it
+    names) over the speed range (30 speeds, rpm) and the loads 0 .. 1 (11): the schedule of
+    a sweep that is not given a table file."""
     table = build_table(design, np.linspace(speed_start_rpm, speed_stop_rpm, 30),
-                        np.linspace(0.0, 1.0, 11), workers=workers)
+                        np.linspace(0.0, 1.0, 11), workers=workers, engine=engine)
     return Lookup.from_table(table)

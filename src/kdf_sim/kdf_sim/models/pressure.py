@@ -116,7 +116,9 @@ class SingleZonePressure:
         self.exhaust_ratio = positive('pressure.exhaust_ratio', exhaust_ratio)
         self.alpha = np.linspace(0.0, CYCLE, GRID, endpoint=False)
         self.motored, self.heat = self._shapes()
-        self.heat_per_load = None  # set by calibrate: speed (rad/s) -> J per cycle at full load
+        # Set by calibrate: (speeds in rad/s, J per cycle at full load); arrays, so that an
+        # engine pickles (the batch commands send it to their worker processes).
+        self.heat_table = None
 
     def intake(self, speed: float, load: float) -> float:
         """Intake pressure (Pa) at ``speed`` (rad/s) and ``load``."""
@@ -163,7 +165,7 @@ class SingleZonePressure:
         Tabulated over speed (every 50 rpm up to 10000 rpm), interpolated in between."""
         speeds = np.linspace(0.0, 10000 * 2 * math.pi / 60, 201)
         heats = np.array([_heat_for(torque_of_heat, w, full_load_torque(w)) for w in speeds])
-        self.heat_per_load = lambda speed: float(np.interp(speed, speeds, heats))
+        self.heat_table = (speeds, heats)
 
     @property
     def shapes(self) -> tuple[np.ndarray, np.ndarray]:
@@ -173,7 +175,7 @@ class SingleZonePressure:
     def coefficients(self, speed: float, load: float) -> tuple[float, float]:
         """(c1, c2) of the pressure at ``speed`` (rad/s) and ``load``: intake pressure (Pa)
         and heat released per cycle (J)."""
-        heat = load * self.heat_per_load(speed) if self.heat_per_load else 0.0
+        heat = load * float(np.interp(speed, *self.heat_table)) if self.heat_table else 0.0
         return self.intake(speed, load), heat
 
     def pressure(self, alpha: float | np.ndarray, speed: float,
