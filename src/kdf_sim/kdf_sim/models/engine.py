@@ -3,6 +3,7 @@
 Every engine model answers ``torque(angle, speed, load)`` (N m) with ``angle`` the crank
 angle from the start of the four-stroke cycle (rad), ``speed`` in rad/s and ``load`` the
 fraction of full load, and ``mean_torque(speed, load)``."""
+import itertools
 import math
 from collections.abc import Callable, Iterable, Sequence
 from fractions import Fraction
@@ -13,6 +14,7 @@ import numpy as np
 from kdf_sim.common.units import CYCLE, RPM
 from kdf_sim.common.validation import InputError, in_range, positive, shown
 from kdf_sim.models.pressure import AMBIENT, Cylinder, PressureModel
+from kdf_sim.models.torque_map import GasTorqueMap
 
 # Physical ranges of a harmonic torque: orders of an engine (their common period at most
 # 2000 pi, which the period below needs), torques up to a large ship engine's, phases of a few
@@ -91,6 +93,22 @@ class HarmonicTorque:
         return 2.0 * math.pi / float(fundamental)
 
 
+def _firing_angles(angles, z):
+    """The firing angles (rad) of a z-cylinder engine: equal intervals unless given."""
+    if angles is None:
+        return [k * CYCLE / z for k in range(z)]
+    angles = [in_range(f'engine.firing_angles[{k}]', a, 0.0, CYCLE, 'rad')
+              for k, a in enumerate(angles)]
+    if len(angles) != z:
+        raise InputError('engine.firing_angles', f'needs one angle per cylinder ({z}), got '
+                                                 f'{len(angles)}')
+    if angles[0] != 0.0 or any(b <= a for a, b in itertools.pairwise(angles)) \
+            or angles[-1] >= CYCLE:
+        raise InputError('engine.firing_angles', 'must start at 0 and increase within the '
+                                                 'cycle (720 degrees)')
+    return angles
+
+
 def _fraction_gcd(a, b):
     return Fraction(math.gcd(a.numerator * b.denominator, b.numerator * a.denominator),
                     a.denominator * b.denominator)
@@ -117,16 +135,21 @@ class SliderCrankEngine:
     """In-line four-stroke engine: per cylinder the gas torque ``(p - p_crankcase) A x'``
     and the torque of the oscillating masses ``-m x' x'' omega^2`` (at the crank speed
     ``omega``; ``x`` the piston travel, ``'`` derivatives by the cylinder's crank angle),
-    the cylinders phased by the firing order at equal intervals of ``4 pi / z``.
+    the cylinders phased by the firing order, at equal intervals of ``4 pi / z`` unless
+    ``firing_angles`` (rad, one per firing in the order, the first 0, increasing within the
+    cycle) says otherwise.
 
-    ``pressure`` is a model of ``kdf_sim.models.pressure``; ``full_load`` ((speed in rpm, ...),
-    (torque in N m, ...)) the mean torque at full load over speed, to which a single-zone
-    pressure model is calibrated."""
+    ``pressure`` is a model of ``kdf_sim.models.pressure``, or a ``GasTorqueMap`` (the gas
+    torque of all cylinders together, from a simulation or a test bed); ``full_load``
+    ((speed in rpm, ...), (torque in N m, ...)) the mean torque at full load over speed, to
+    which a single-zone pressure model is calibrated. ``rotating_mass`` (kg per cylinder, at
+    the crank radius: big end, crank pin) is a constant inertia ``m r^2`` per throw."""
 
     def __init__(self, name: str, cylinder: Cylinder, firing_order: Sequence[int],
-                 pressure: PressureModel,
+                 pressure: 'PressureModel | GasTorqueMap',
                  full_load: tuple[Sequence[float], Sequence[float]] | None = None,
-                 crankcase: float = AMBIENT):
+                 crankcase: float = AMBIENT, firing_angles: Sequence[float] | None = None,
+                 rotating_mass: float = 0.0):
         self.name = name
         self.cylinder = cylinder
         z = len(firing_order)
@@ -135,10 +158,13 @@ class SliderCrankEngine:
                              f'must start with 1 and name each of cylinders 1..{z} once, '
                              f'got {list(firing_order)}')
         self.firing_order = tuple(firing_order)
+        self.firing_angles = _firing_angles(firing_angles, z)
         # Angle of each cylinder's firing TDC in the cycle, by cylinder number 1..z.
-        self.offsets = np.array([self.firing_order.index(n) * CYCLE / z for n in range(1, z + 1)])
+        self.offsets = np.array([self.firing_angles[self.firing_order.index(n)]
+                                 for n in range(1, z + 1)])
         self.pressure_model = pressure
         self.crankcase = positive('engine.crankcase', crankcase, 'Pa')
+        self.rotating_mass = in_range('engine.rotating_mass', rotating_mass, 0.0, 1000.0, 'kg')
         self.full_load = None
         if full_load is not None:
             speeds, torques = (np.asarray(v, dtype=float) for v in full_load)
@@ -168,8 +194,17 @@ class SliderCrankEngine:
         """Each cylinder's angle from its firing TDC (rad): array (cylinders, len(angle))."""
         return np.mod(np.atleast_1d(angle)[None, :] - self.offsets[:, None], CYCLE)
 
+    @property
+    def per_cylinder(self) -> bool:
+        """True if the gas torque is known per cylinder (a pressure model), False for a gas
+        torque map of all cylinders together."""
+        return not isinstance(self.pressure_model, GasTorqueMap)
+
     def gas_torques(self, angle: float | np.ndarray, speed: float, load: float) -> np.ndarray:
-        """Gas torque of each cylinder (N m), array (cylinders, len(angle))."""
+        """Gas torque of each cylinder (N m), array (cylinders, len(angle)); for a gas
+        torque map, one row: all cylinders together."""
+        if not self.per_cylinder:
+            return np.atleast_2d(self.pressure_model.torque(np.atleast_1d(angle), speed, load))
         alpha = self.cylinder_angles(angle)
         _, dx, _ = self.cylinder.stroke(alpha)
         p = self.pressure_model.pressure(alpha, speed, load)
@@ -187,21 +222,49 @@ class SliderCrankEngine:
     def torque(self, angle: float | np.ndarray, speed: float,
                load: float = 1.0) -> float | np.ndarray:
         """Total engine torque on the crankshaft (N m); a float for a float ``angle``."""
-        total = self.cylinder_torques(angle, speed, load).sum(axis=0)
+        total = (self.gas_torques(angle, speed, load).sum(axis=0)
+                 + self.mass_torques(angle, speed).sum(axis=0))
         return float(total[0]) if np.ndim(angle) == 0 else total
 
     def mean_torque(self, speed: float, load: float = 1.0) -> float:
         """Mean torque over the cycle (N m): the indicated work of the cylinders per 4 pi.
         The pressure is c1 shape1 + c2 shape2 on the model's grid, so the mean is
         ``c1 M1 + c2 M2 + M0`` with the shapes' mean torques, computed once."""
+        if not self.per_cylinder:
+            return self.pressure_model.mean_torque(speed, load)
         if not hasattr(self, '_mean_parts'):
             model = self.pressure_model
             _, dx, _ = self.cylinder.stroke(model.alpha)
             lever = self.cylinder.area * dx * self.cylinders
             self._mean_parts = np.array([np.mean(shape * lever) for shape in model.shapes]
                                         + [np.mean(-self.crankcase * lever)])
-        c1, c2 = self.pressure_model.coefficients(speed, load)
-        return float(self._mean_parts @ (c1, c2, 1.0))
+        return float(self._mean_parts @ (*self.pressure_model.coefficients(speed, load), 1.0))
+
+    def excitation_tables(self, alpha: np.ndarray, per_cylinder: bool) -> list[np.ndarray]:
+        """The gas torque as rows over the cycle angle ``alpha`` (rad) that the excitation's
+        coefficients (``excitation_coefficients``) combine: per cylinder (each over its own
+        angle from its firing TDC) or, for all cylinders together, over the engine's angle."""
+        if not self.per_cylinder:
+            if per_cylinder:
+                raise InputError('engine.torque', 'a gas torque map acts on the crankshaft as '
+                                                  'a whole: it needs a rigid crankshaft')
+            return list(self.pressure_model.tables_at(alpha))
+        c, model = self.cylinder, self.pressure_model
+        rows = [*model.shapes, np.full_like(model.alpha, -self.crankcase)]
+        if per_cylinder:
+            lever = c.area * c.stroke(model.alpha)[1]
+            return [row * lever for row in rows]
+        # Summed over cylinders, each shifted by its firing angle (evaluated exactly, not
+        # shifted tables).
+        angles = self.cylinder_angles(alpha)
+        return [np.sum(np.interp(angles, model.alpha, row, period=CYCLE) * c.area
+                       * c.stroke(angles)[1], axis=0) for row in rows]
+
+    def excitation_coefficients(self, speed: float, load: float) -> list[float]:
+        """The factors on ``excitation_tables``'s rows at ``speed`` (rad/s) and ``load``."""
+        if not self.per_cylinder:
+            return list(self.pressure_model.coefficients(speed, load))
+        return [*self.pressure_model.coefficients(speed, load), 1.0]
 
     def _mean_torque_with_heat(self, speed, load, heat):
         """Mean torque for a given heat release per cycle and cylinder (J), for calibration."""

@@ -15,6 +15,7 @@ from scipy.integrate import solve_ivp
 
 from kdf_sim.common.units import CYCLE
 from kdf_sim.common.validation import InputError, finite, in_range, positive
+from kdf_sim.models.operating_grid import check_axis, grid_weights
 
 AMBIENT = 1.0e5  # Pa
 GRID = 2880  # points over the cycle for tabulated pressures (0.25 degree)
@@ -264,8 +265,43 @@ class MeasuredPressure:
         return _periodic_interp(alpha, self.alpha, c1 * self.base + c2 * self.combustion)
 
 
+class MeasuredPressureMap:
+    """Measured traces at operating points (speed x load), one per point: at each point the
+    trace, between them interpolated bilinearly (held at the grid's edges). The pressure is
+    linear in the points' traces, which are the model's shapes; the coefficients are the
+    interpolation weights."""
+
+    def __init__(self, cylinder: Cylinder, speeds: ArrayLike, loads: ArrayLike,
+                 traces: list[list[tuple[np.ndarray, np.ndarray]]]):
+        self.cylinder = cylinder
+        self.speeds = check_axis('pressure.traces.speed', speeds, 0.0, 1e4, 'rad/s')
+        self.loads = check_axis('pressure.traces.load', loads, 0.0, 1.0, '')
+        self.alpha = np.linspace(0.0, CYCLE, GRID, endpoint=False)
+        shapes = []
+        for row in traces:
+            for angle, pressure in row:
+                if np.any(~np.isfinite(pressure)) or np.any(pressure <= 0):
+                    raise InputError('pressure.traces',
+                                     'pressures must be finite and > 0 (absolute)')
+                shapes.append(_periodic_interp(self.alpha, np.mod(angle, CYCLE), pressure))
+        if len(shapes) != self.speeds.size * self.loads.size:
+            raise InputError('pressure.traces', f'needs one trace per point of the '
+                                                f'{self.speeds.size} x {self.loads.size} grid')
+        self.shapes = tuple(shapes)
+
+    def coefficients(self, speed: float, load: float) -> np.ndarray:
+        """The weights of the points' traces at ``speed`` (rad/s) and ``load``."""
+        return grid_weights(self.speeds, self.loads, speed, load)
+
+    def pressure(self, alpha: float | np.ndarray, speed: float,
+                 load: float) -> float | np.ndarray:
+        """Pressure (Pa) at the cylinder angle ``alpha`` (rad), ``speed`` (rad/s) and ``load``."""
+        shape = self.coefficients(speed, load) @ np.array(self.shapes)
+        return _periodic_interp(alpha, self.alpha, shape)
+
+
 # What an engine takes as its cylinder pressure.
-PressureModel = SingleZonePressure | MeasuredPressure
+PressureModel = SingleZonePressure | MeasuredPressure | MeasuredPressureMap
 
 
 def read_trace(path: str | os.PathLike, angle_unit: str = 'deg', pressure_unit: str = 'MPa',
