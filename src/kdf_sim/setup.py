@@ -10,8 +10,9 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
     ],
-    # The openTorsion engine data (MIT licence text and attribution beside it).
-    package_data={package_name: ['data/opentorsion_ice/*']},
+    # The openTorsion engine data (MIT licence text and attribution beside it) and the
+    # built-in project files.
+    package_data={package_name: ['data/opentorsion_ice/*', 'data/projects/*']},
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='kdf developers',

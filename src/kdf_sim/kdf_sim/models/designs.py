@@ -1,5 +1,5 @@
 """A KDF design: the mechanism's geometry and masses, its eccentricity travel, and the
-engine it is made for. The built-in designs fit the built-in engines."""
+engine it is made for. The built-in designs are those of the built-in projects."""
 from dataclasses import dataclass, replace
 
 from kdf_sim.common.validation import InputError, in_range, shown
@@ -42,30 +42,27 @@ class Design:
                        masses=replace(self.masses, **masses), **rest)
 
 
-# Mechanism for the 1.0 l three-cylinder: planet ratio 1.5 (the main order), 60 mm carrier.
-# Flywheel inertia and eccentricity travel put full compensation at full load near 1700 rpm,
-# as in the paper's Fig. 6, with moving masses of a compact design.
-I3_DESIGN = Design(
-    engine='i3_1l0_turbo',
-    geometry=Geometry(r_cg=0.036, r_pg=0.024, crank_radius=0.070, rod_length=0.080),
-    masses=Masses(flywheel=0.08, planet_mass=0.5, planet_inertia=1.5e-4, pin_mass=0.05,
-                  rod_mass=0.15, rod_inertia=1.0e-4, rod_centre=0.5, counterweight_inertia=2.0e-3),
-    eccentricity_max=0.003)
-
-# Mechanism for the 2.0 l four-cylinder diesel: planet ratio 2.
-I4_DESIGN = Design(
-    engine='i4_2l0_turbo_diesel',
-    geometry=Geometry(r_cg=0.040, r_pg=0.020, crank_radius=0.070, rod_length=0.080),
-    masses=Masses(flywheel=0.10, planet_mass=0.45, planet_inertia=1.0e-4, pin_mass=0.05,
-                  rod_mass=0.15, rod_inertia=1.0e-4, rod_centre=0.5, counterweight_inertia=2.0e-3),
-    eccentricity_max=0.003)
-
-DESIGNS = {I3_DESIGN.engine: I3_DESIGN, I4_DESIGN.engine: I4_DESIGN}
-
-
 def builtin_design(engine: str) -> Design:
-    """The built-in design for the engine called ``engine``."""
-    if not isinstance(engine, str) or engine not in DESIGNS:
+    """The KDF design of the built-in project ``engine`` (``kdf_sim/data/projects``)."""
+    from kdf_sim.project.builtins import load_project
+    if not isinstance(engine, str) or engine not in designed():
         raise InputError('engine', f'no built-in KDF design for {shown(engine)} (designs exist '
-                                   f'for: {", ".join(sorted(DESIGNS))})')
-    return DESIGNS[engine]
+                                   f'for: {", ".join(designed())})')
+    return load_project(engine).design()
+
+
+def designed() -> list[str]:
+    """The built-in projects with a KDF design."""
+    from kdf_sim.project.builtins import load_project, names
+    return [name for name in names() if load_project(name).project.kdf is not None]
+
+
+def __getattr__(name: str) -> object:
+    # The built-in designs, from the built-in projects' files (read at first use).
+    if name == 'I3_DESIGN':
+        return builtin_design('i3_1l0_turbo')
+    if name == 'I4_DESIGN':
+        return builtin_design('i4_2l0_turbo_diesel')
+    if name == 'DESIGNS':
+        return {engine: builtin_design(engine) for engine in designed()}
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

@@ -15,12 +15,18 @@ import numpy as np
 
 from kdf_sim.common.units import RPM
 from kdf_sim.common.validation import InputError, finite, in_range, positive
-from kdf_sim.models.designs import I3_DESIGN, Design
+from kdf_sim.models.designs import Design
 from kdf_sim.rig import core
 
-# Mechanism of the rig: the 3-cylinder design (planet ratio 1.5, tuned to the 1.5th order)
-# with eccentricity travel to 6 mm (the paper validates at 4 mm).
-RIG_DESIGN = I3_DESIGN.with_parameters(eccentricity_max=0.006)
+
+def rig_design() -> Design:
+    """Mechanism of the rig: the 3-cylinder design (planet ratio 1.5, tuned to the 1.5th
+    order) with eccentricity travel to 6 mm (the paper validates at 4 mm), as the built-in
+    project ``i3_1l0_turbo`` gives it (read when first asked: the projects' schema reads this
+    module)."""
+    from kdf_sim.project.builtins import load_project
+    return load_project('i3_1l0_turbo').rig().design
+
 
 # Parameters a fit may change, with their physical bounds (SI).
 BOUNDS = {
@@ -63,7 +69,7 @@ class RigParameters:
     flywheel_damping: float = 0.2       # N m s/rad: flywheel bearing on the carrier hub
     eccentricity: float = 0.004         # m
     phase: float = 0.0                  # rad: center gear turned by beta
-    design: Design = field(default=RIG_DESIGN)
+    design: Design = field(default_factory=rig_design)
 
     def __post_init__(self):
         for f in fields(self):
@@ -136,7 +142,17 @@ class RigParameters:
         return y
 
 
-DEFAULT_RIG = RigParameters()
+_DEFAULTS = {}
+
+
+def __getattr__(name: str) -> object:
+    # DEFAULT_RIG and RIG_DESIGN come from the built-in project, read at first use.
+    if name in ('DEFAULT_RIG', 'RIG_DESIGN'):
+        if not _DEFAULTS:
+            _DEFAULTS['RIG_DESIGN'] = rig_design()
+            _DEFAULTS['DEFAULT_RIG'] = RigParameters(design=_DEFAULTS['RIG_DESIGN'])
+        return _DEFAULTS[name]
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')
 
 SIGNALS = ('torque_sensor', 'rod_force', 'carrier_angle', 'carrier_speed', 'stand_acceleration',
            'stand_angle', 'stand_speed', 'flywheel_angle', 'flywheel_speed', 'motor_torque',
