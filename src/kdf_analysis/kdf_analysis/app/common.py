@@ -101,16 +101,32 @@ def rig_fields() -> list[str]:
     return [f.name for f in fields(RigParameters) if f.name != 'design']
 
 
-def load_rig(path: str | None) -> 'RigParameters':
-    """The rig of a parameter file's ``rig:`` section (the defaults for fields it leaves out)."""
+def add_project(parser: argparse.ArgumentParser, what: str) -> None:
+    """The ``--project FILE|NAME`` option: a project file or a built-in project's name."""
+    parser.add_argument('--project', metavar='FILE|NAME',
+                        help=f'project file or built-in project (kdf project list): {what}')
+
+
+def project_of(args: argparse.Namespace):
+    """The project of ``--project`` (read and checked), or None without one."""
+    if not getattr(args, 'project', None):
+        return None
+    from kdf_sim.project.builtins import load_project
+    return load_project(args.project)
+
+
+def load_rig(path: str | None, project=None) -> 'RigParameters':
+    """The rig of a parameter file's ``rig:`` section on top of the project's rig (its
+    ``rig`` section and mechanism), else of the default rig, for fields it leaves out."""
     from kdf_sim.rig.model import DEFAULT_RIG
+    base = DEFAULT_RIG if project is None else project.rig()
     if not path:
-        return DEFAULT_RIG
+        return base
     values = section(load_config(path, '--params'), 'rig', set(rig_fields()))
     for key, value in values.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise InputError(f'rig.{key}', f'must be a number, got {shown(value)}')
-    return DEFAULT_RIG.with_values(**{k: float(v) for k, v in values.items()})
+    return base.with_values(**{k: float(v) for k, v in values.items()})
 
 
 def read_recording(args: argparse.Namespace, label: str) -> 'Recording':

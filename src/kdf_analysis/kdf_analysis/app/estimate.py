@@ -1,7 +1,7 @@
 """``kdf estimate BAG``: rig parameters fitted to a rig recording."""
 import time
 
-from kdf_analysis.app.common import load_rig, read_recording, rig_fields
+from kdf_analysis.app.common import add_project, load_rig, project_of, read_recording, rig_fields
 from kdf_sim.common.progress import Progress
 
 
@@ -21,6 +21,7 @@ def add_parser(commands):
                              'coupling_damping carrier_friction)')
     parser.add_argument('--params', metavar='FILE.yaml',
                         help='the model to start from (default built-in)')
+    add_project(parser, 'its rig section and KDF mechanism, under --params')
     parser.add_argument('--out', default='kdf-rig-fitted.yaml',
                         help='fitted parameter file (default kdf-rig-fitted.yaml)')
     parser.add_argument('--max-evaluations', type=int, default=60,
@@ -62,7 +63,7 @@ def main(args, ros):
     names = list(args.fit)
     budget = rig_fit.check_fit(names, args.max_evaluations)
     output_file(args.out, '--out')
-    start = load_rig(args.params)
+    start = load_rig(args.params, project_of(args))
     rec = read_recording(args, 'kdf estimate')
     bar = Progress('kdf estimate', budget, 'model runs', enabled=not args.no_progress)
     started = time.monotonic()

@@ -21,6 +21,7 @@ from kdf_analysis.app import (
     estimate,
     node,
     orders,
+    project,
     recover,
     replay,
     rig,
@@ -35,7 +36,7 @@ from kdf_analysis.app.common import Parser, UsageError
 from kdf_sim.common.outputs import ResourceError
 from kdf_sim.common.validation import InputError, shown
 
-COMMANDS = (run, transfer, synth, table, sweep, orders, accuracy, replay, rig, estimate,
+COMMANDS = (run, project, transfer, synth, table, sweep, orders, accuracy, replay, rig, estimate,
             validate_rig, recover, bench, node)
 # The commands that take ROS arguments (bench checks and refuses them itself).
 ROS_COMMANDS = {command.__name__ for command in (run, replay, node, bench)}

@@ -9,7 +9,7 @@ import signal
 import time
 from pathlib import Path
 
-from kdf_analysis.app.common import load_rig
+from kdf_analysis.app.common import add_project, load_rig, project_of
 from kdf_sim.common.outputs import ResourceError, dumps, output_file, output_folder
 from kdf_sim.common.progress import Progress
 from kdf_sim.common.validation import InputError, finite, in_range, integer, shown
@@ -42,6 +42,7 @@ def add_parser(commands):
     add('--phase', type=float, help='rad: center gear angle (default 0)')
     add('--params', metavar='FILE.yaml',
         help='rig parameters (a rig: section; kdf estimate writes one)')
+    add_project(parser, 'its rig section and KDF mechanism, under --params')
     add('--bag', default='kdf-rig-bag', help='the new bag folder (default kdf-rig-bag)')
     add('--storage', default='mcap', help='mcap (default) or sqlite3')
     add('--noise', action='store_true',
@@ -132,7 +133,7 @@ def check_bag(args, samples):
 
 def main(args, ros):
     from kdf_analysis.rig.recording import JOINT_STATES, MEASUREMENTS
-    rig = load_rig(args.params)
+    rig = load_rig(args.params, project_of(args))
     changes = {k: v for k, v in (('eccentricity', args.eccentricity), ('phase', args.phase))
                if v is not None}
     rig = rig.with_values(**changes) if changes else rig

@@ -1,5 +1,5 @@
 """``kdf synth``: mechanism parameters fitted to a demanded compensation torque (paper eq. 8)."""
-from kdf_analysis.app.common import demand_source, design_from, emit
+from kdf_analysis.app.common import add_project, demand_source, design_from, emit, project_of
 from kdf_sim.common.config import check_sections, load_config, section
 from kdf_sim.common.units import RPM
 from kdf_sim.common.validation import InputError, integer, shown
@@ -16,6 +16,7 @@ def add_parser(commands):
                     'bounds.')
     parser.add_argument('--config', metavar='FILE', required=True,
                         help='YAML file with a synth: section')
+    add_project(parser, 'the engine (the demand, at synth.load) and the design')
     parser.add_argument('--json', action='store_true', help='print the result as one JSON object')
     parser.add_argument('--plot', metavar='FILE.png', help='write demanded against fitted torque')
     return parser
@@ -37,7 +38,7 @@ def free_bounds(spec):
     return bounds
 
 
-def read_synth(config: dict) -> dict:
+def read_synth(config: dict, project=None) -> dict:
     """The checked inputs of a file's ``synth:`` section: ``torque`` (a function of the angle),
     ``speed`` (rad/s), ``source``, ``design``, ``bounds`` ({name: (low, high)}), ``points``;
     InputError naming the field otherwise."""
@@ -45,11 +46,14 @@ def read_synth(config: dict) -> dict:
     check_sections(config, {'synth'})
     spec = section(config, 'synth', {'speed_rpm', 'torque', 'engine', 'load', 'design',
                                      'overrides', 'free', 'points'}, required=('speed_rpm',))
-    torque, _, speed, source = demand_source(spec, 'synth')
-    from kdf_sim.models.designs import DESIGNS
-    engine = spec.get('engine')  # the default design: the engine's, else i3_1l0_turbo
-    design = design_from(spec, 'synth', engine if isinstance(engine, str) and engine in DESIGNS
-                         else 'i3_1l0_turbo')
+    if project is not None:
+        torque, speed, source, design = project_demand(spec, project)
+    else:
+        torque, _, speed, source = demand_source(spec, 'synth')
+        from kdf_sim.models.designs import DESIGNS
+        engine = spec.get('engine')  # the default design: the engine's, else i3_1l0_turbo
+        design = design_from(spec, 'synth', engine if isinstance(engine, str)
+                             and engine in DESIGNS else 'i3_1l0_turbo')
     try:
         bounds = {name: checked_bounds(name, pair) for name, pair in free_bounds(spec).items()}
     except InputError as error:
@@ -58,11 +62,34 @@ def read_synth(config: dict) -> dict:
             'bounds': bounds, 'points': integer('synth.points', spec.get('points', 720), *POINTS)}
 
 
+def project_demand(spec, project):
+    """(torque of the angle, speed rad/s, source, design) of a synth section with a project:
+    its engine at ``load``, its KDF with the section's ``overrides``."""
+    from kdf_sim.common.validation import in_range
+    for key in ('engine', 'torque', 'design'):
+        if key in spec:
+            raise InputError(f'synth.{key}', 'comes from --project: leave it out')
+    speed = in_range('synth.speed_rpm', spec['speed_rpm'], 1.0, 20000.0, 'rpm') * RPM
+    load = in_range('synth.load', spec.get('load', 1.0), 0.0, 1.0)
+    engine, design = project.engine(), project.design()
+    if design is None:
+        raise InputError('--project', f'{project.name} has no kdf section: size one with '
+                                      'kdf design')
+    overrides = spec.get('overrides', {})
+    if not isinstance(overrides, dict):
+        raise InputError('synth.overrides', 'must be a mapping of parameter: value')
+    try:
+        design = design.with_parameters(**overrides)
+    except InputError as error:
+        raise error.within('', 'synth.overrides') from None
+    return (lambda phi: engine.torque(phi, speed, load)), speed, project.name, design
+
+
 def main(args, ros):
     import numpy as np
 
     from kdf_control.scheduling.synthesis import period_angles, synthesise
-    spec = read_synth(load_config(args.config))
+    spec = read_synth(load_config(args.config), project_of(args))
     torque, speed, source, design, bounds = (spec[k] for k in ('torque', 'speed', 'source',
                                                                'design', 'bounds'))
     phi = period_angles(design, spec['points'])

@@ -1,5 +1,5 @@
 """``kdf table``: the lookup tables e(speed, load) and beta(speed, load) the controller reads."""
-from kdf_analysis.app.common import design_from, emit
+from kdf_analysis.app.common import add_project, design_from, emit, project_of
 from kdf_sim.common.config import check_sections, load_config, section
 from kdf_sim.common.outputs import output_file
 from kdf_sim.common.progress import Progress
@@ -15,6 +15,7 @@ def add_parser(commands):
     parser.add_argument('--config', metavar='FILE', help='YAML file with a table: section')
     parser.add_argument('--design', metavar='ENGINE',
                         help='built-in design (by engine name); default i3_1l0_turbo')
+    add_project(parser, 'the engine and the KDF of its kdf section (instead of --design)')
     parser.add_argument('--output', metavar='FILE.yaml', default='kdf_table.yaml',
                         help='table file to write (default kdf_table.yaml)')
     parser.add_argument('--plot', metavar='FILE.png',
@@ -69,7 +70,19 @@ def main(args, ros):
                                      'workers'})
     if args.design:
         spec = {**spec, 'design': args.design}
-    design = design_from(spec, 'table', 'i3_1l0_turbo')
+    project = project_of(args)
+    engine = None
+    if project is not None:
+        if 'design' in spec:
+            raise InputError('--project', 'gives the design: leave out --design and '
+                                          'table.design')
+        design, engine = project.design(), project.engine()
+        if design is None:
+            raise InputError('--project', f'{project.name} has no kdf section: size one with '
+                                          'kdf design')
+        design = design.with_parameters(**spec.get('overrides', {}))
+    else:
+        design = design_from(spec, 'table', 'i3_1l0_turbo')
     speeds = axis(spec, 'speed_rpm', {'start': 600.0, 'stop': 4000.0, 'count': 30})
     loads = axis(spec, 'load', {'start': 0.0, 'stop': 1.0, 'count': 11})
     if args.workers is not None:
@@ -85,7 +98,8 @@ def main(args, ros):
     from kdf_analysis.plots import table_plot
     bar = Progress('kdf table', len(speeds), 'speeds', enabled=not args.no_progress)
     try:
-        result = build_table(design, speeds, loads, points, workers, progress=bar.update)
+        result = build_table(design, speeds, loads, points, workers, progress=bar.update,
+                             engine=engine)
     except InputError as error:
         raise error.within('', 'table') from None
     finally:

@@ -3,7 +3,7 @@ measurement."""
 import contextlib
 from pathlib import Path
 
-from kdf_analysis.app.common import load_rig, read_recording
+from kdf_analysis.app.common import add_project, load_rig, project_of, read_recording
 from kdf_sim.common.units import RPM
 from kdf_sim.common.validation import InputError, in_range
 
@@ -17,6 +17,7 @@ def add_parser(commands):
     parser.add_argument('bag', metavar='BAG', help='the bag folder (or file)')
     parser.add_argument('--params', metavar='FILE.yaml',
                         help='rig parameters (default built-in)')
+    add_project(parser, 'its rig section and KDF mechanism, under --params')
     parser.add_argument('--trace-length', type=float, default=0.3,
                         help='s of torque trace in (a) (default 0.3)')
     parser.add_argument('--out', default='kdf-validate-rig',
@@ -32,7 +33,7 @@ def main(args, ros):
     from kdf_sim.common.outputs import dumps, output_file, output_folder, write_file
     from kdf_sim.rig.model import Diverged
     trace_length = in_range('--trace-length', args.trace_length, 0.01, 100.0, 's')
-    rig = load_rig(args.params)
+    rig = load_rig(args.params, project_of(args))
     new = not Path(args.out).exists()
     out = output_folder(args.out, '--out')
     try:
