@@ -21,7 +21,8 @@ ENGINE = builtin_engine('i3_1l0_turbo')
 
 
 def chain(speed):
-    return build_crankshaft_chain(builtin_engine('mendes2008_6cyl'), speed)
+    from kdf_sim.models.crankshaft import MENDES_CRANKSHAFT
+    return build_crankshaft_chain(builtin_engine('mendes2008_6cyl'), MENDES_CRANKSHAFT, speed)
 
 
 @pytest.mark.parametrize('device, load_side', [(d, 'dyno') for d in DEVICES]

@@ -9,7 +9,8 @@ from kdf_control.scheduling.table import design_lookup
 from kdf_sim.common.units import RPM
 from kdf_sim.dynamics.drivetrain import build_crankshaft_chain
 from kdf_sim.dynamics.modes import linear_modes
-from kdf_sim.dynamics.sweep import chain_sweep, shape_checks, sweep
+from kdf_sim.dynamics.sweep import Powertrain, chain_sweep, shape_checks, sweep
+from kdf_sim.models.crankshaft import MENDES_CRANKSHAFT
 from kdf_sim.models.designs import builtin_design
 from kdf_sim.models.engines import builtin_engine
 
@@ -18,7 +19,7 @@ from kdf_sim.models.engines import builtin_engine
 def fig6():
     lookup = design_lookup(builtin_design('i3_1l0_turbo'), 800.0, 4000.0)
     speeds = [float(n) for n in np.linspace(800, 4000, 17)]
-    return sweep('i3_1l0_turbo', speeds, [1.0, 0.5], lookup, workers=2)
+    return sweep(Powertrain.builtin('i3_1l0_turbo'), speeds, [1.0, 0.5], lookup, workers=2)
 
 
 def test_fixed_eccentricity_falls_to_a_near_zero_minimum_and_rises_beyond(fig6):
@@ -66,12 +67,13 @@ def test_sweep_json_contract(tmp_path):
 
 def test_crankshaft_chain_of_the_6_cylinder():
     engine = builtin_engine('mendes2008_6cyl')
-    frequencies, shapes = linear_modes(build_crankshaft_chain(engine, 1500 * RPM))
+    frequencies, shapes = linear_modes(build_crankshaft_chain(engine, MENDES_CRANKSHAFT,
+                                                              1500 * RPM))
     assert len(frequencies) == 8 and 150 < frequencies[0] < 300
     # The first mode twists the crank against the heavy flywheel, which moves about as much
     # less as it is heavier (crank throws 0.25 kg m^2 against 2.075 kg m^2: about 0.12).
     assert abs(shapes[-1, 0]) < 0.15
-    result = chain_sweep('mendes2008_6cyl', [1200.0, 2000.0], 1.0, workers=2)
+    result = chain_sweep(engine, MENDES_CRANKSHAFT, [1200.0, 2000.0], 1.0, workers=2)
     names = [s['name'] for s in result['shafts']]
     assert 'cyl6-flywheel' in names and 'pulley-gear' in names and len(names) == 8
     shafts = {s['name']: s['vibratory_torque_nm'] for s in result['shafts']}

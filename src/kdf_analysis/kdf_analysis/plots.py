@@ -134,15 +134,18 @@ def sweep_plot(result: dict, path: str | Path) -> None:
 
 
 def chain_plot(result: dict, path: str | Path) -> None:
-    """Vibratory torque of every shaft of the crankshaft chain over speed."""
+    """Vibratory torque (the sum of its order amplitudes) of every shaft of the crankshaft
+    chain over speed, the flywheel shaft's resonance peak marked."""
     figure, axis = plt.subplots(figsize=(8, 5))
     for shaft in result['shafts']:
         axis.plot(shaft['speed_rpm'], shaft['vibratory_torque_nm'], label=shaft['name'])
+    axis.axvline(result['peak_speed_rpm'], color='k', alpha=0.3, linestyle='--',
+                 label=f'peak {result["peak_speed_rpm"]:.0f} rpm')
     axis.set_title(f'{result["engine"]}: vibratory shaft torque, '
                    f'load {100 * result["load"]:.0f} %; '
-                   f'first mode {result["eigenfrequencies_hz"][0]:.0f} Hz')
+                   f'first mode {result["eigenfrequencies_hz"][0]:.1f} Hz')
     axis.set_xlabel('engine speed (rpm)')
-    axis.set_ylabel('vibratory torque, half peak to peak (N m)')
+    axis.set_ylabel(f'vibratory torque, sum of orders 0.5..{result["max_order"]:g} (N m)')
     axis.grid(True, alpha=0.3)
     axis.legend(fontsize=8, ncol=2)
     save(figure, path)

@@ -112,7 +112,12 @@ def project_of(args: argparse.Namespace):
     if not getattr(args, 'project', None):
         return None
     from kdf_sim.project.builtins import load_project
-    return load_project(args.project)
+    try:
+        return load_project(args.project)
+    except InputError as error:  # a file's errors name its fields; the option itself is this
+        if error.field == 'project':
+            raise InputError('--project', error.message) from None
+        raise
 
 
 def load_rig(path: str | None, project=None) -> 'RigParameters':

@@ -1,5 +1,6 @@
 """``kdf run``: the main job, the graph (sim, control, analysis) on a full-load run-up with the
 KDF scheduled by the controller against the same run-up with e = 0."""
+from kdf_analysis.app.common import add_project, project_of
 from kdf_sim.common.config import load_config
 
 
@@ -17,6 +18,8 @@ def add_parser(commands):
     parser.add_argument('--no-baseline', action='store_true', help='skip the run with e = 0')
     parser.add_argument('--config', metavar='FILE',
                         help='YAML file whose run: section gives the scenario (profile, duration)')
+    add_project(parser, "the powertrain run (its table, if it names one, else one built for its "
+                        'KDF); the main order tracked is its own')
     parser.add_argument('--json', action='store_true',
                         help='print the summary as one JSON object on stdout')
     parser.add_argument('--no-progress', action='store_true',
@@ -30,10 +33,12 @@ def main(args, ros):
     from kdf_sim.common.outputs import dumps
     from kdf_sim.models.profile import scenario_from_config
     scenario = scenario_from_config(load_config(args.config)) if args.config else None
+    project = project_of(args)
     # Before any work (the table takes seconds): the nodes of the graph and their parameters.
     check_ros(ros, 'sim', 'control', 'analysis', extra={'kdf_run_monitor': []})
     code, summary = runup.main_job(['kdf'] + ros, args.out, scenario, args.table,
-                                   not args.no_baseline, not args.no_progress, args.config)
+                                   not args.no_baseline, not args.no_progress, args.config,
+                                   project)
     if code:
         return code
     if summary.get('interrupted'):

@@ -137,13 +137,13 @@ def solve_ivp_rtf(sim_seconds):
 
 def bench_sweep(quick):
     from kdf_control.scheduling.table import design_lookup
-    from kdf_sim.dynamics.sweep import DEVICES, rpm_grid, sweep
+    from kdf_sim.dynamics.sweep import DEVICES, Powertrain, rpm_grid, sweep
     from kdf_sim.models.designs import builtin_design
     speeds = rpm_grid(800, 4000, 9 if quick else 35)
 
     def run():
         lookup = design_lookup(builtin_design('i3_1l0_turbo'), speeds[0], speeds[-1])
-        return sweep('i3_1l0_turbo', speeds, [1.0, 0.5], lookup)
+        return sweep(Powertrain.builtin('i3_1l0_turbo'), speeds, [1.0, 0.5], lookup)
     seconds = best_time(run, 1)
     return [{'name': f'Fig. 6 sweep {len(speeds)} speeds x {len(DEVICES)} devices x 2 loads '
                      '(with its table)',

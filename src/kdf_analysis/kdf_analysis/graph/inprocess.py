@@ -67,11 +67,12 @@ class Monitor(Node):
             self.last_stamp_ns = stamp_ns(msg.clock)
 
 
-def run(args, defaults=None, control=(), progress=True, label='kdf run'):
+def run(args, defaults=None, control=(), progress=True, label='kdf run', analysis=()):
     """Runs the graph until the sim's scenario ends; returns (exit code, summary dict).
     ``args`` are the process arguments with any ROS arguments, ``defaults`` the sim
     parameter defaults of the scenario (BUILTIN_SCENARIO if None), ``control`` parameters
-    the controller must take (they win over the command line)."""
+    the controller must take (they win over the command line), ``analysis`` likewise for the
+    analysis node."""
     defaults = BUILTIN_SCENARIO if defaults is None else defaults
     started = time.monotonic()
     bar, disturbed, next_check = [], [], [started + CHECK_PERIOD]
@@ -80,7 +81,8 @@ def run(args, defaults=None, control=(), progress=True, label='kdf run'):
         sim = SimNode(defaults=defaults)
         bar.append(Progress(label, sim.duration or math.inf, 's of sim time', enabled=progress))
         controller = ControlNode(parameter_overrides=list(control)) if control else ControlNode()
-        return [sim, controller, AnalysisNode(), Monitor(topics=('order_tracks', '/diagnostics'))]
+        tracker = AnalysisNode(parameter_overrides=list(analysis)) if analysis else AnalysisNode()
+        return [sim, controller, tracker, Monitor(topics=('order_tracks', '/diagnostics'))]
 
     def finish(nodes, interrupted):
         bar[0].close()

@@ -49,7 +49,7 @@ def reduction_db(on, off, band):
 
 
 def main_job(ros_args, out_dir, scenario=None, table_path=None, baseline=True, progress=True,
-             config=None):
+             config=None, project=None):
     """Returns (exit code, summary). Writes the table (unless given), the plot, into
     ``out_dir``; both checked before any work. The graph runs on a ROS domain of its own
     (``graph_domain``, reserved first: a run refused there has done no work). A run that
@@ -63,12 +63,25 @@ def main_job(ros_args, out_dir, scenario=None, table_path=None, baseline=True, p
     else:
         build = False
     scenario = graph.BUILTIN_SCENARIO if scenario is None else scenario
+    analysis = ()
+    if project is not None:  # the project's powertrain, its main order tracked
+        scenario = {**scenario, 'project': project.source}
+        order = project.engine().main_order
+        analysis = (Parameter('orders', value=[order, 2 * order]),)
+        if table_path is None and project.table_path() is not None:
+            table_path, build = project.table_path(), False
     with graph_domain():
         if build:
-            write_table(build_table(builtin_design('i3_1l0_turbo'), np.linspace(600, 4000, 30),
-                                    np.linspace(0, 1, 11)), table_path)
+            design = builtin_design('i3_1l0_turbo') if project is None else project.design()
+            engine = None if project is None else project.engine()
+            if design is None:
+                raise InputError('--project', f'{project.name} has no kdf section: size one '
+                                              'with kdf design')
+            write_table(build_table(design, np.linspace(600, 4000, 30), np.linspace(0, 1, 11),
+                                    engine=engine), table_path)
         lookup = Lookup.from_file(table_path)
-        code, summary, off = runs(ros_args, scenario, table_path, baseline, progress, config)
+        code, summary, off = runs(ros_args, scenario, table_path, baseline, progress, config,
+                                  analysis)
     if off is None:
         return code, summary
     summary['baseline'] = {k: off[k] for k in ('control_mode', 'track_time_s', 'speed_rpm',
@@ -83,13 +96,13 @@ def main_job(ros_args, out_dir, scenario=None, table_path=None, baseline=True, p
     return 0, summary
 
 
-def runs(ros_args, scenario, table_path, baseline, progress, config):
+def runs(ros_args, scenario, table_path, baseline, progress, config, analysis=()):
     """The controlled run and (with ``baseline``, unless the first was stopped) the run with
     e = 0: (exit code, summary, the baseline's summary or None)."""
     lookup_mode = [Parameter('mode', value='lookup'),
                    Parameter('table_file', value=str(table_path))]
     code, summary = graph.run(ros_args, scenario, lookup_mode, progress,
-                              'kdf run (KDF scheduled)')
+                              'kdf run (KDF scheduled)', analysis)
     if summary is not None:
         summary['settle_time_s'] = settle_time(scenario)
     if code or summary['interrupted']:
@@ -98,7 +111,7 @@ def runs(ros_args, scenario, table_path, baseline, progress, config):
     if not baseline:
         return code, summary, None
     code, off = graph.run(ros_args, scenario, [Parameter('mode', value='off')], progress,
-                          'kdf run (e = 0)')
+                          'kdf run (e = 0)', analysis)
     if code:
         return code, summary, None
     if not off['interrupted']:

@@ -1,8 +1,8 @@
 """Drivetrain models: the engine with its flywheel device (single mass flywheel, dual mass
 flywheel, KDF) and the driveline behind it on a dynamometer, as torsional models assembled
 by ``kdf_sim.dynamics.assembly``, with the parts that attach the engine and the KDF
-mechanism to an assembly; and the 9-inertia crankshaft of the built-in 6-cylinder. SI
-units."""
+mechanism to an assembly; and a crankshaft of several inertias (``kdf_sim.models.crankshaft``)
+alone on a dynamometer. SI units."""
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -13,6 +13,7 @@ from kdf_sim.common.units import CYCLE
 from kdf_sim.common.validation import InputError
 from kdf_sim.dynamics import torsion
 from kdf_sim.dynamics.assembly import GRID, Assembly, Model
+from kdf_sim.models.crankshaft import Crankshaft
 from kdf_sim.models.designs import Design
 from kdf_sim.models.engine import HarmonicTorque, SliderCrankEngine
 from kdf_sim.models.mechanism import dynamics
@@ -93,29 +94,40 @@ EngineModel = HarmonicTorque | SliderCrankEngine
 
 
 def build_drivetrain(engine: EngineModel, device: str, design: Design | None = None,
-                     driveline: Driveline | None = None, load_side: str = 'dyno') -> Model:
+                     driveline: Driveline | None = None, load_side: str = 'dyno',
+                     crankshaft: Crankshaft | None = None) -> Model:
     """The drivetrain of ``engine`` with the flywheel ``device`` (smf, dmf or kdf with the
     ``design``): crankshaft -> [flywheel device] -> gearbox input -> driveline -> load, the
     load a dynamometer that holds the operating speed (``dyno``) or the vehicle with its
     road load (``vehicle``). ``driveline``: the parts around the engine (default
-    ``Driveline()``)."""
+    ``Driveline()``). ``crankshaft``: a chain of inertias in place of the rigid crankshaft
+    (``driveline.crankshaft``), the cylinders on its throws and the device on its last node,
+    which is then the node called ``crankshaft``; a loss factor of its shafts is taken as
+    viscous damping at the chain's first natural frequency (the mode it damps)."""
     if device not in DEVICES:
         raise InputError('device', f'{device!r} is not one of {", ".join(DEVICES)}')
     if load_side not in LOADS:
         raise InputError('load_side', f'{load_side!r} is not one of {", ".join(LOADS)}')
     d = driveline or Driveline()
     a = Assembly()
+    extra = {'smf': d.smf_flywheel, 'kdf': d.kdf_carrier}.get(device, d.dmf_primary)
+    if crankshaft is None:
+        crank = a.node('crankshaft', d.crankshaft + extra)
+    else:
+        for i, name in enumerate(crankshaft.names[:-1]):
+            if name in ('crankshaft', 'dmf_secondary', 'gearbox_input', 'load', 'cpva'):
+                raise InputError(f'crankshaft.names[{i}]', f'{name!r} names a part of the '
+                                                           'drivetrain: choose another name')
+        crank = _chain(a, engine, crankshaft, crankshaft.natural_frequencies()[0],
+                       'crankshaft', extra)[-1]
     if device == 'smf':
-        crank = a.node('crankshaft', d.crankshaft + d.smf_flywheel)
         upstream = crank
     elif device == 'kdf':
         if design is None:
             raise InputError('design', 'a KDF drivetrain needs a design')
-        crank = a.node('crankshaft', d.crankshaft + d.kdf_carrier)
         attach_kdf(a, design, crank)
         upstream = crank
     else:
-        crank = a.node('crankshaft', d.crankshaft + d.dmf_primary)
         secondary = a.node('dmf_secondary', d.dmf_secondary)
         a.spring('arc_spring', crank, secondary, d.arc_stiffness, damping=d.arc_damping,
                  angle1=d.arc_angle1, stiffness2=d.arc_stiffness2, stop=d.arc_stop,
@@ -131,7 +143,8 @@ def build_drivetrain(engine: EngineModel, device: str, design: Design | None = N
         a.spring('clutch_damper', upstream, gearbox, d.clutch_stiffness, damping=d.clutch_damping)
     load = a.node('load', d.load_inertia if load_side == 'dyno' else d.vehicle_inertia)
     a.spring('driveline', gearbox, load, d.driveline_stiffness, damping=d.driveline_damping)
-    attach_engine(a, engine, [crank])
+    if crankshaft is None:
+        attach_engine(a, engine, [crank])
     if load_side == 'dyno':
         a.dyno(load, a.total_inertia(), d.dyno_bandwidth)
     else:
@@ -141,35 +154,59 @@ def build_drivetrain(engine: EngineModel, device: str, design: Design | None = N
     return model
 
 
-# The 6-cylinder diesel of Mendes et al. (2008): crankshaft as 9 inertias from the pulley to
-# the flywheel and the stiffness between them (kdf_sim/data/opentorsion_ice/README.md).
-MENDES_INERTIAS = (('pulley', 0.0170), ('gear', 0.0090), ('cyl1', 0.0467), ('cyl2', 0.0327),
-                   ('cyl3', 0.0467), ('cyl4', 0.0467), ('cyl5', 0.0327), ('cyl6', 0.0487),
-                   ('flywheel', 2.0750))
-MENDES_STIFFNESS = (1.106e6, 1.631e6, 1.253e6, 1.253e6, 1.678e6, 1.253e6, 1.253e6, 1.976e6)
-MENDES_CYLINDER_DAMPING = 2.0  # N m s/rad, absolute, at each cylinder inertia
-# Relative damping: coefficient = loss factor * stiffness / excitation frequency.
-MENDES_LOSS_FACTOR = 0.035
-
-
-def build_crankshaft_chain(engine: SliderCrankEngine, speed: float, order: float | None = None,
-                           dyno_bandwidth: float = 1.0) -> Model:
-    """The 9-inertia crankshaft of ``mendes2008_6cyl`` with a rigid flywheel on a
-    dynamometer. The shafts' damping is the loss factor's at the excitation frequency of
-    ``order`` (default: the main order) at ``speed`` (rad/s)."""
+def build_crankshaft_chain(engine: SliderCrankEngine, crankshaft: Crankshaft, speed: float,
+                           order: float | None = None, dyno_bandwidth: float = 1.0) -> Model:
+    """``crankshaft`` as a chain of inertias with the cylinders of ``engine`` on its throws and
+    a dynamometer on its last node (the flywheel) holding ``speed`` (rad/s). A loss factor of
+    the shafts is taken as viscous damping at the frequency of ``order`` (default: the main
+    order) at ``speed``, the one frequency a time-domain model can have."""
     order = engine.main_order if order is None else order
-    frequency = order * speed
     a = Assembly()
-    nodes = [a.node(name, inertia, MENDES_CYLINDER_DAMPING if name.startswith('cyl') else 0.0)
-             for name, inertia in MENDES_INERTIAS]
-    for k, stiffness in enumerate(MENDES_STIFFNESS):
-        a.spring(f'{MENDES_INERTIAS[k][0]}-{MENDES_INERTIAS[k + 1][0]}', nodes[k], nodes[k + 1],
-                 stiffness, damping=MENDES_LOSS_FACTOR * stiffness / frequency)
-    attach_engine(a, engine, nodes[2:8])
+    nodes = _chain(a, engine, crankshaft, order * speed, crankshaft.names[-1], 0.0)
     a.dyno(nodes[-1], a.total_inertia(), dyno_bandwidth)
     model = a.build()
     model.device = 'none'
     return model
+
+
+def chain_inertias(engine: EngineModel, crankshaft: Crankshaft) -> list[float]:
+    """The constant inertia of each node of ``crankshaft`` (kg m^2) beside the variable
+    inertia ``m x'^2`` of the cylinders' oscillating masses that ``attach_engine`` puts on the
+    throws: the given inertia less the mean of ``m x'^2`` if the inertias include the masses,
+    else the given one with the rotating masses' ``m r^2`` added."""
+    if not isinstance(engine, SliderCrankEngine):
+        raise InputError('crankshaft', 'a crankshaft chain needs an engine of cylinders, not a '
+                                       f'{type(engine).__name__}')
+    if len(crankshaft.throws) != engine.cylinders:
+        raise InputError('crankshaft.throws', f'{len(crankshaft.throws)} throws for the '
+                                              f'{engine.cylinders} cylinders of {engine.name}')
+    oscillating, rotating = engine.mass_inertias
+    inertias = list(crankshaft.inertias)
+    for t in crankshaft.throws:
+        inertias[t] += -oscillating if crankshaft.inertias_include_masses else rotating
+    for t in crankshaft.throws:
+        if inertias[t] <= 0:
+            raise InputError(f'crankshaft.inertia[{t}]',
+                             f'{crankshaft.inertias[t]:g} kg m^2 is less than the mean inertia '
+                             f'of the oscillating masses on it: it must exceed '
+                             f'{crankshaft.inertias[t] - inertias[t]:g} kg m^2')
+    return inertias
+
+
+def _chain(a, engine, crankshaft, frequency, last_name, last_extra):
+    """The chain's nodes (the last one named ``last_name`` with ``last_extra`` kg m^2 added)
+    and shafts, its shafts' damping at ``frequency`` (rad/s), the engine on its throws."""
+    inertias = chain_inertias(engine, crankshaft)
+    names = (*crankshaft.names[:-1], last_name)
+    inertias[-1] += last_extra
+    nodes = [a.node(name, j, damping)
+             for name, j, damping in zip(names, inertias, crankshaft.node_damping, strict=True)]
+    for k, (name, stiffness, damping) in enumerate(zip(
+            crankshaft.shaft_names(), crankshaft.stiffnesses,
+            crankshaft.viscous_damping(frequency), strict=True)):
+        a.spring(name, nodes[k], nodes[k + 1], stiffness, damping=damping)
+    attach_engine(a, engine, [nodes[t] for t in crankshaft.throws])
+    return nodes
 
 
 class Excitation:
@@ -185,11 +222,12 @@ class Excitation:
 
 
 def attach_engine(assembly: Assembly, engine: EngineModel, nodes: list[int]) -> None:
-    """Adds the engine's torques: per cylinder its gas torque (a table over the cycle,
-    linear in the pressure model's two coefficients) and its oscillating masses (a variable
+    """Adds the engine's torques: per cylinder its gas torque (tables over the cycle that the
+    engine's excitation coefficients combine) and its oscillating masses (a variable
     inertia ``m x'^2`` over the cylinder's angle) on ``nodes[cylinder - 1]``, one node per
     cylinder for a crankshaft chain. On a single node (a rigid crankshaft) the cylinders'
-    tables are summed into one. A HarmonicTorque is one table on nodes[0], scaled by load."""
+    tables are summed into one (a gas torque map has only those). A HarmonicTorque is one
+    table on nodes[0], scaled by load."""
     if isinstance(engine, HarmonicTorque):
         alpha = np.linspace(0.0, CYCLE, 2880, endpoint=False)
         assembly.torque_table(nodes[0], 0.0, [engine.torque(alpha)])
@@ -201,34 +239,23 @@ def attach_engine(assembly: Assembly, engine: EngineModel, nodes: list[int]) -> 
         raise InputError('engine', f'{engine.cylinders} cylinders on {len(nodes)} nodes: '
                                    'give 1 or one per cylinder')
     c = engine.cylinder
-    model = engine.pressure_model
-    alpha = model.alpha
-    lever = c.area * c.stroke(alpha)[1]
-    shape1, shape2 = model.shapes
+    alpha = engine.pressure_model.alpha
     u = np.linspace(0.0, 2 * math.pi, GRID, endpoint=False)
     mass = c.oscillating_mass
     if len(nodes) == 1:
-        # Sum over cylinders, each shifted by its firing angle (exact: evaluated, not shifted
-        # tables).
-        angles = engine.cylinder_angles(alpha)
-        parts = []
-        for shape in (shape1, shape2, np.full_like(alpha, -engine.crankcase)):
-            values = np.interp(angles, alpha, shape, period=CYCLE) if shape is not None else None
-            parts.append(np.sum(values * c.area * c.stroke(angles)[1], axis=0))
-        assembly.torque_table(nodes[0], 0.0, parts)
+        assembly.torque_table(nodes[0], 0.0, engine.excitation_tables(alpha, per_cylinder=False))
         _, du, ddu = c.stroke(np.mod(u[None, :] - engine.offsets[:, None], 2 * math.pi))
         assembly.variable_inertia(nodes[0], 1.0, np.sum(mass * du * du, axis=0),
                                   np.sum(2 * mass * du * ddu, axis=0), name='cylinders')
     else:
+        tables = engine.excitation_tables(alpha, per_cylinder=True)
         _, du, ddu = c.stroke(u)
         for cylinder in range(engine.cylinders):
             offset = engine.offsets[cylinder]
-            assembly.torque_table(nodes[cylinder], offset,
-                                  [shape1 * lever, shape2 * lever, -engine.crankcase * lever])
+            assembly.torque_table(nodes[cylinder], offset, tables)
             assembly.variable_inertia(nodes[cylinder], 1.0, mass * du * du, 2 * mass * du * ddu,
                                       offset=offset, name=f'cylinder{cylinder + 1}')
-    assembly.excitation = Excitation(
-        engine, lambda speed, load: [*model.coefficients(speed, load), 1.0], engine.mean_torque)
+    assembly.excitation = Excitation(engine, engine.excitation_coefficients, engine.mean_torque)
 
 
 class KdfAttachment:

@@ -1,6 +1,7 @@
 """What the simulation node steps: a drivetrain model on an operating profile, with the
 KDF's actuators, and the samples it reports (pure Python; the node publishes them)."""
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -11,6 +12,9 @@ from kdf_sim.models.actuator import Actuator
 from kdf_sim.models.designs import Design
 from kdf_sim.models.profile import Profile
 
+if TYPE_CHECKING:
+    from kdf_sim.models.crankshaft import Crankshaft
+
 
 class Simulation:
     """``engine`` (an engine model) with the flywheel ``device`` (smf, dmf or kdf with the
@@ -19,10 +23,12 @@ class Simulation:
 
     def __init__(self, engine: EngineModel, device: str, design: Design, profile: Profile,
                  eccentricity: Actuator, phase: Actuator, step_size: float = MAX_STEP,
-                 driveline: Driveline | None = None, load_side: str = 'dyno'):
+                 driveline: Driveline | None = None, load_side: str = 'dyno',
+                 crankshaft: 'Crankshaft | None' = None):
         self.engine = engine
         self.profile = profile
-        self.model = build_drivetrain(engine, device, design, driveline, load_side)
+        self.model = build_drivetrain(engine, device, design, driveline, load_side,
+                                      crankshaft=crankshaft)
         # On a dyno the operating speed is the profile's; in a vehicle it is the crankshaft's
         # own, smoothed over about a cycle (the pressure model's speed, not its ripple).
         self.follow_crankshaft = load_side == 'vehicle'
@@ -34,6 +40,8 @@ class Simulation:
         self.time = 0.0
         m = self.model
         self.crank = m.index('crankshaft')
+        # Where the engine acts: the crankshaft, or the throws of a crankshaft chain.
+        self.engine_nodes = sorted({int(n) for n in m.tt_node})
         self.gearbox = m.index('gearbox_input')
         self.secondary = m.index('dmf_secondary') if 'dmf_secondary' in m.names else None
         self.clutch = m.spring_into(self.gearbox)
@@ -67,12 +75,14 @@ class Simulation:
     def sample(self) -> Sample:
         """What the drivetrain reports now: the joints crankshaft, flywheel (the KDF's, else
         the crankshaft), gearbox input and the DMF secondary if there is one, with the
-        engine's torque (gas and oscillating masses), the KDF's, the clutch's and the
-        dynamometer's."""
+        engine's torque (gas and oscillating masses, on every throw of a crankshaft chain), the
+        KDF's, the clutch's and the dynamometer's."""
         m = self.model
         phi, w = m.angle(self.crank), m.speed(self.crank)
-        a = m.accelerations()[self.crank]
-        engine = m.gas_torque(self.crank) + m.mass_torque(self.crank, a)
+        accelerations = m.accelerations()
+        a = accelerations[self.crank]
+        engine = sum((m.gas_torque(n) + m.mass_torque(n, accelerations[n])
+                      for n in self.engine_nodes), 0.0)
         compensation = m.compensation_torque(a)
         psi, psi_dot, rod = m.kdf.outputs(phi, w, a) if m.kdf is not None else (phi, w, math.nan)
         clutch = m.spring_torque(self.clutch)

@@ -24,8 +24,9 @@ MAX_STEP = 2e-4  # s: the largest step of the fixed-step RK4 (convergence study 
 class SteadyState:
     """Peak values of the main-order component of each degree of freedom's speed (rpm) and
     acceleration (rad/s^2: ``order Omega`` times that of the speed, the derivative of a
-    harmonic), and the vibratory torque of each spring (half the peak-to-peak
-    value over a cycle, N m). ``cycles``: cycles integrated until two agreed."""
+    harmonic), the vibratory torque of each spring (half the peak-to-peak
+    value over a cycle, N m) and the peak amplitudes of its orders 0.5, 1, .. ``max_order``
+    (``torque_orders``, N m). ``cycles``: cycles integrated until two agreed."""
     speed_rpm: float
     load: float
     order: float
@@ -37,6 +38,7 @@ class SteadyState:
     cycles: int
     converged: bool
     samples: np.ndarray | None = field(repr=False, default=None)
+    torque_orders: dict[str, np.ndarray] = field(repr=False, default_factory=dict)
 
 
 def order_amplitude(values: np.ndarray, order: float) -> float | np.ndarray:
@@ -50,10 +52,11 @@ def order_amplitude(values: np.ndarray, order: float) -> float | np.ndarray:
 def steady_state(model: 'Model', speed: float, load: float, order: float,
                  eccentricity: float = 0.0, phase: float = 0.0, tolerance: float = 1e-4,
                  max_cycles: int = 200, min_cycles: int = 4, max_step: float = MAX_STEP,
-                 warm: bool = False) -> SteadyState:
+                 warm: bool = False, max_order: float = 12.0) -> SteadyState:
     """Steady state of ``model`` at ``speed`` (rad/s) and ``load``; amplitudes of ``order``.
     ``tolerance``: largest change of any speed sample between two cycles, relative to the
-    speed. ``warm``: continue from the model's state (the neighbouring operating point)."""
+    speed. ``warm``: continue from the model's state (the neighbouring operating point).
+    ``max_order``: the highest order of the springs' torques kept."""
     if speed <= 0:
         raise InputError('speed', f'must be > 0 rad/s, got {speed:g}')
     model.set_operating_point(speed, load)
@@ -77,7 +80,8 @@ def steady_state(model: 'Model', speed: float, load: float, order: float,
                 break
         previous = speeds
     speeds = samples[:, n:2 * n].T
-    twist = {}
+    twist, orders = {}, {}
+    wanted = np.arange(1, int(2 * max_order) + 1) / 2
     for k, s in enumerate(model.springs):
         grounded = s.downstream < 0
         delta = samples[:, s.upstream] - (0.0 if grounded else samples[:, s.downstream])
@@ -85,6 +89,7 @@ def steady_state(model: 'Model', speed: float, load: float, order: float,
         torque = np.array([sum(spring_torque(model.sp_par[k], d, r))
                            for d, r in zip(delta, rate, strict=True)])
         twist[s.name] = 0.5 * float(np.ptp(torque))
+        orders[s.name] = np.array([order_amplitude(torque, o) for o in wanted])
     amplitudes = order_amplitude(speeds, order)
     return SteadyState(
         speed_rpm=speed / RPM, load=load, order=order, names=model.names,
@@ -95,4 +100,4 @@ def steady_state(model: 'Model', speed: float, load: float, order: float,
         vibratory_torque=twist,
         mean_speed_rpm={name: float(np.mean(speeds[i])) / RPM
                         for i, name in enumerate(model.names)},
-        cycles=cycles, converged=converged, samples=samples)
+        cycles=cycles, converged=converged, samples=samples, torque_orders=orders)

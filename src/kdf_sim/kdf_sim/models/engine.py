@@ -195,6 +195,15 @@ class SliderCrankEngine:
         return np.mod(np.atleast_1d(angle)[None, :] - self.offsets[:, None], CYCLE)
 
     @property
+    def mass_inertias(self) -> tuple[float, float]:
+        """Per cylinder: the mean of the oscillating masses' variable inertia ``m x'^2`` and
+        the rotating masses' ``m r^2`` (kg m^2), what a throw's total mean inertia holds."""
+        c = self.cylinder
+        _, dx, _ = c.stroke(np.linspace(0.0, 2 * math.pi, 4096, endpoint=False))
+        return (float(np.mean(c.oscillating_mass * dx * dx)),
+                self.rotating_mass * c.crank_radius ** 2)
+
+    @property
     def per_cylinder(self) -> bool:
         """True if the gas torque is known per cylinder (a pressure model), False for a gas
         torque map of all cylinders together."""

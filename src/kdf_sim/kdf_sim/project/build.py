@@ -2,9 +2,10 @@
 engine, the KDF design, the drivetrain's parts for each flywheel device, the crankshaft, the
 rig. Paths in the file are relative to the file's folder."""
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 from pydantic import ValidationError
@@ -35,6 +36,7 @@ from kdf_sim.rig.model import RigParameters
 if TYPE_CHECKING:
     from kdf_sim.models.crankshaft import Crankshaft
 
+T = TypeVar('T')
 PRESSURE_SCALE = {'Pa': 1.0, 'kPa': 1e3, 'bar': 1e5, 'MPa': 1e6}
 
 
@@ -142,9 +144,16 @@ class LoadedProject:
         k = self.project.kdf
         if k is None:
             return None
-        return with_field('kdf', lambda: Design(
-            engine=self.name, geometry=Geometry(**k.geometry.model_dump()),
-            masses=Masses(**k.masses.model_dump()), eccentricity_max=k.eccentricity_max))
+        try:
+            return Design(engine=self.name, geometry=Geometry(**k.geometry.model_dump()),
+                          masses=Masses(**k.masses.model_dump()),
+                          eccentricity_max=k.eccentricity_max)
+        except InputError as error:  # named where the value sits in the file
+            head, _, rest = error.field.partition('.')
+            section = 'geometry' if rest in k.geometry.model_fields else 'masses'
+            field = {'design': f'kdf.{rest}', 'mechanism': f'kdf.{section}.{rest}' if rest
+                     else 'kdf'}.get(head, f'kdf.{error.field}')
+            raise InputError(field, error.message) from None
 
     def driveline(self) -> Driveline:
         """The parts around the engine, for every device (``Driveline``'s fields)."""
@@ -153,7 +162,7 @@ class LoadedProject:
                                    p.device.dmf_cpva, p.device.kdf)
         load = p.load
         values = dict(
-            crankshaft=c.inertia if c.model == 'rigid' else Driveline.crankshaft,
+            crankshaft=self._rigid_inertia() if c.model == 'rigid' else Driveline.crankshaft,
             smf_flywheel=s.flywheel, kdf_carrier=hub.carrier, gearbox_input=d.gearbox_input,
             driveline_stiffness=d.stiffness, driveline_damping=d.damping,
             load_inertia=load.inertia if load.type == 'dyno' else Driveline.load_inertia,
@@ -170,6 +179,22 @@ class LoadedProject:
             values.update(vehicle_inertia=load.inertia, road_rolling=load.rolling,
                           road_aero=load.aero)
         return Driveline(**values)
+
+    def _rigid_inertia(self) -> float:
+        """The rigid crankshaft's constant inertia beside the cylinders' variable inertia
+        ``m x'^2``: the given one less the masses' mean if it includes them, else plus the
+        rotating masses' ``m r^2``."""
+        c = self.project.crankshaft
+        engine = self.engine()
+        oscillating, rotating = engine.mass_inertias
+        if not c.inertia_includes_masses:
+            return c.inertia + engine.cylinders * rotating
+        inertia = c.inertia - engine.cylinders * oscillating
+        if inertia <= 0:
+            raise InputError('crankshaft.inertia', f'{c.inertia:g} kg m^2 is less than the mean '
+                                                   'inertia of the oscillating masses: it must '
+                                                   f'exceed {c.inertia - inertia:g} kg m^2')
+        return inertia
 
     def clutch(self, device: str) -> Driveline:
         """``driveline()`` with the clutch damper of ``device`` (the SMF's or the KDF's)."""
@@ -215,7 +240,7 @@ class LoadedProject:
         return None if table is None else self.path(table, 'table')
 
 
-def with_field(prefix: str, make):
+def with_field(prefix: str, make: Callable[[], T]) -> T:
     """``make()``, its InputError's field put under ``prefix`` (where it sits in the file)."""
     try:
         return make()

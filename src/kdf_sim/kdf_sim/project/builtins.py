@@ -2,8 +2,12 @@
 projects``), and the one way to name a project: a built-in's name or a file's path."""
 import functools
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from kdf_sim.common.validation import InputError, shown
+
+if TYPE_CHECKING:
+    from kdf_sim.project.build import LoadedProject
 
 PROJECTS = Path(__file__).resolve().parents[1] / 'data' / 'projects'
 
@@ -27,7 +31,7 @@ def _builtin(name: str):
     return read_project(builtin_path(name))
 
 
-def load_project(reference: str):
+def load_project(reference: str) -> 'LoadedProject':
     """The project a user names: a built-in's name, or the path of a project file (a name
     with a slash or a .yaml / .yml ending is a path). Read and checked once per process
     for a built-in."""

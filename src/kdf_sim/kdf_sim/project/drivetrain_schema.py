@@ -2,7 +2,7 @@
 (the fitted flywheel device and the parameters of each kind), ``kdf`` (the mechanism),
 ``driveline``, ``load`` and ``rig``. Defaults are those of the built-in models
 (``Driveline``, ``DEFAULT_RIG``): read from them, not repeated."""
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, create_model, model_validator
 
@@ -20,15 +20,15 @@ STIFFNESS = (1.0, 1e10)  # N m/rad
 DAMPING = (0.0, 1e6)  # N m s/rad
 
 
-def inertia(description: str, default=...):
+def inertia(description: str, default: Any = ...) -> Any:
     return quantity(*INERTIA, 'kg m^2', description, default=default)
 
 
-def stiffness(description: str, default=...):
+def stiffness(description: str, default: Any = ...) -> Any:
     return quantity(*STIFFNESS, 'N m/rad', description, default=default)
 
 
-def damping(description: str, default=...):
+def damping(description: str, default: Any = ...) -> Any:
     return quantity(*DAMPING, 'N m s/rad', description, default=default)
 
 

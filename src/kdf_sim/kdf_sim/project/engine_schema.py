@@ -134,19 +134,23 @@ def _grid_points(points: list[PointFile]) -> tuple[list[float], list[float]]:
     return speeds, loads
 
 
-class MeasuredMap(Section):
-    """Measured traces at the points of a speed x load grid, interpolated between them."""
-    model: Literal['measured_map']
+class PointTraces(Section):
+    """Traces at the points of a speed x load grid, each point once, filling the grid."""
     angle_unit: Literal['deg', 'rad'] = 'deg'
-    pressure_unit: PRESSURE_UNITS = 'bar'
-    firing_tdc: quantity(-1e4, 1e4, '', "angle of firing TDC in the files' angle unit",
-                         default=0.0)
+    firing_tdc: quantity(-1e4, 1e4, '', "angle of firing TDC (of cylinder 1, for torque) in "
+                                        "the files' angle unit", default=0.0)
     traces: Annotated[list[PointFile], Field(min_length=1, max_length=2000)]
 
     @model_validator(mode='after')
     def _check(self):
         _grid_points(self.traces)
         return self
+
+
+class MeasuredMap(PointTraces):
+    """Measured traces at the points of a speed x load grid, interpolated between them."""
+    model: Literal['measured_map']
+    pressure_unit: PRESSURE_UNITS = 'bar'
 
 
 class Order(Section):
@@ -183,19 +187,10 @@ class Harmonics(Section):
         return self
 
 
-class TorqueMap(Section):
+class TorqueMap(PointTraces):
     """Traces of the gas torque of all cylinders over crank angle (CSV rows: angle, torque in
     N m) at the points of a speed x load grid."""
     model: Literal['torque_map']
-    angle_unit: Literal['deg', 'rad'] = 'deg'
-    firing_tdc: quantity(-1e4, 1e4, '', "angle of cylinder 1's firing TDC in the files' unit",
-                         default=0.0)
-    traces: Annotated[list[PointFile], Field(min_length=1, max_length=2000)]
-
-    @model_validator(mode='after')
-    def _check(self):
-        _grid_points(self.traces)
-        return self
 
 
 Pressure = Annotated[SingleZone | Measured | MeasuredMap, Field(discriminator='model')]

@@ -5,6 +5,7 @@ from typing import Annotated, Literal
 from pydantic import Field, model_validator
 
 from kdf_sim.common.validation import InputError
+from kdf_sim.project.design_schema import DesignSection
 from kdf_sim.project.drivetrain_schema import (
     Crankshaft,
     Device,
@@ -37,6 +38,8 @@ class Project(Section):
     rig: Rig = Rig()
     table: str | None = Field(None, description="the controller's lookup table (a kdf table "
                                                 'file), relative to the project')
+    design: DesignSection = Field(DesignSection(), description='what kdf design sizes the KDF '
+                                                               'for, within which bounds')
 
     @model_validator(mode='after')
     def _check(self):

@@ -6,6 +6,7 @@ from kdf_sim.common.config import load_config
 from kdf_sim.common.parameters import ParameterSpec
 from kdf_sim.common.validation import InputError
 from kdf_sim.dynamics.drivetrain import DEVICES, Driveline
+from kdf_sim.dynamics.modes import linear_modes
 from kdf_sim.dynamics.simulation import Simulation, actuators
 from kdf_sim.dynamics.steady import MAX_STEP
 from kdf_sim.models.designs import DESIGNS, builtin_design
@@ -79,6 +80,11 @@ PARAMETERS = [
                   'Amplitudes at full load (N m)', read_only=True),
     ParameterSpec('torque.phases', DEFAULT_TORQUE['phases'],
                   'Phases (rad): amplitude cos(order angle + phase)', read_only=True),
+    ParameterSpec('project', '',
+                  'Project file or built-in project: engine, crankshaft, KDF, actuators, '
+                  'driveline and load from it (then leave engine, design, load_side, '
+                  'dyno_bandwidth and actuator.* unset); empty = those parameters',
+                  read_only=True),
 ]
 
 
@@ -99,10 +105,49 @@ def resolved(values: dict) -> dict:
     return values
 
 
+STEPS_PER_PERIOD = 10  # integrator steps per period of the highest mode of a project's model
+PROJECT_GIVES = ('engine', 'design', 'load_side', 'dyno_bandwidth', 'actuator.eccentricity_max',
+                 'actuator.eccentricity_rate_limit', 'actuator.phase_rate_limit',
+                 'actuator.time_constant')
+
+
+def project_simulation(values: dict) -> Simulation:
+    """The simulation of the ``project`` parameter's powertrain on the profile, with the
+    ``device`` parameter's flywheel."""
+    from kdf_sim.project.builtins import load_project
+    defaults = {spec.name: spec.default for spec in PARAMETERS}
+    for name in PROJECT_GIVES:
+        if values[name] != defaults[name]:
+            raise InputError(name, 'comes from the project parameter: leave it unset')
+    project = load_project(values['project'])  # its errors name the file's fields
+    design = project.design()
+    if design is None and values['device'] == 'kdf':
+        raise InputError('project', f'{project.name} has no kdf section for device kdf')
+    k = project.project.kdf
+    a = k.actuators if k is not None else None
+    eccentricity, phase = actuators(design.eccentricity_max if design else 1e-3,
+                                    a.eccentricity_rate_limit if a else 0.02,
+                                    a.phase_rate_limit if a else 3.0,
+                                    a.time_constant if a else 0.02)
+    profile = Profile(values['profile.time'], values['profile.speed_rpm'], values['profile.load'])
+    simulation = Simulation(project.engine(), values['device'], design, profile, eccentricity,
+                            phase, values['step_size'], project.clutch(values['device']),
+                            project.load_side, crankshaft=project.crankshaft())
+    simulation.model.excitation_gain = values['engine_gain']
+    # A crankshaft of several inertias has modes of kHz: the step resolves the highest
+    # (STEPS_PER_PERIOD steps of its period; RK4 diverges beyond about 2.2).
+    highest = float(max(linear_modes(simulation.model)[0], default=0.0))
+    if highest > 0:
+        simulation.step_size = min(simulation.step_size, 1.0 / (STEPS_PER_PERIOD * highest))
+    return simulation
+
+
 def build_simulation(values: dict) -> Simulation:
     """The simulation the parameter ``values`` (resolved) describe: the engine (a built-in
     one or harmonic), its KDF design (by name, else the engine's, else the default one)
-    with the actuators' travel, the profile and the driveline."""
+    with the actuators' travel, the profile and the driveline; or the ``project``'s."""
+    if values['project']:
+        return project_simulation(values)
     if values['engine'] == 'harmonic':
         try:
             engine = HarmonicTorque(values['torque.mean'], list(zip(
