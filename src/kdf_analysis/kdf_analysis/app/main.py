@@ -18,6 +18,7 @@ from pathlib import Path
 from kdf_analysis.app import (
     accuracy,
     bench,
+    design,
     estimate,
     node,
     orders,
@@ -36,8 +37,8 @@ from kdf_analysis.app.common import Parser, UsageError
 from kdf_sim.common.outputs import ResourceError
 from kdf_sim.common.validation import InputError, shown
 
-COMMANDS = (run, project, transfer, synth, table, sweep, orders, accuracy, replay, rig, estimate,
-            validate_rig, recover, bench, node)
+COMMANDS = (run, project, transfer, synth, table, design, sweep, orders, accuracy, replay, rig,
+            estimate, validate_rig, recover, bench, node)
 # The commands that take ROS arguments (bench checks and refuses them itself).
 ROS_COMMANDS = {command.__name__ for command in (run, replay, node, bench)}
 

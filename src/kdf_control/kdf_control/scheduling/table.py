@@ -27,6 +27,7 @@ from kdf_sim.models.designs import Design
 from kdf_sim.models.engine import SliderCrankEngine
 from kdf_sim.models.engines import builtin_engine
 from kdf_sim.models.mechanism import Geometry, Masses
+from kdf_sim.models.operating_grid import check_axis
 
 FORMAT = 'kdf lookup table 1'
 # The work a table may ask for: one synthesis per grid point, each over ``points`` angles (the
@@ -127,8 +128,8 @@ def build_table(design: Design, speeds_rpm: ArrayLike, loads: ArrayLike, points:
     """Synthesises eccentricity and phase over the grid for ``engine`` (default: the built-in
     engine the design names); ``progress(done, total)`` is called as speed rows complete.
     Rows run in ``workers`` processes (the engine is sent to them: it pickles)."""
-    speeds_rpm = _axis('speed_rpm', speeds_rpm, 1.0, 20000.0)
-    loads = _axis('load', loads, 0.0, 1.0)
+    speeds_rpm = check_axis('speed_rpm', speeds_rpm, 1.0, 20000.0, 'rpm', least=2)
+    loads = check_axis('load', loads, 0.0, 1.0, least=2)
     check_size(speeds_rpm.size, loads.size, points)
     # A bad engine name fails here, in one line, before any work.
     engine = builtin_engine(design.engine) if engine is None else engine
@@ -140,20 +141,6 @@ def build_table(design: Design, speeds_rpm: ArrayLike, loads: ArrayLike, points:
                        phase=grid[:, :, 1].astype(float), saturated=grid[:, :, 2].astype(bool),
                        relative_residual=grid[:, :, 3].astype(float),
                        main_order_residual=grid[:, :, 4].astype(float))
-
-
-def _axis(field, values, low, high):
-    try:
-        values = np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError(field, 'values must be numbers') from None
-    if values.ndim != 1 or values.size < 2:
-        raise InputError(field, 'needs at least two values')
-    if not np.all(np.isfinite(values)) or np.any(values < low) or np.any(values > high):
-        raise InputError(field, f'values must lie in [{low:g}, {high:g}]')
-    if np.any(np.diff(values) <= 0):
-        raise InputError(field, 'values must increase')
-    return values
 
 
 def design_lookup(design: Design, speed_start_rpm: float, speed_stop_rpm: float,

@@ -5,11 +5,15 @@ import numpy as np
 from kdf_sim.common.validation import InputError
 
 
-def check_axis(field: str, values: np.ndarray, low: float, high: float, unit: str) -> np.ndarray:
-    """An axis of the grid: at least one value, increasing, within [low, high]."""
-    values = np.asarray(values, dtype=float)
-    if values.ndim != 1 or values.size < 1:
-        raise InputError(field, 'needs at least one value')
+def check_axis(field: str, values: object, low: float, high: float, unit: str = '',
+               least: int = 1) -> np.ndarray:
+    """An axis of a grid: at least ``least`` numbers, increasing, within [low, high]."""
+    try:
+        values = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(field, 'values must be numbers') from None
+    if values.ndim != 1 or values.size < least:
+        raise InputError(field, f'needs at least {least} value{"s" if least > 1 else ""}')
     if not np.all(np.isfinite(values)) or np.any(values < low) or np.any(values > high):
         raise InputError(field, f'values must lie in [{low:g}, {high:g}] {unit}'.rstrip())
     if np.any(np.diff(values) <= 0):

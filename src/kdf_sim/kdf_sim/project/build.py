@@ -1,6 +1,7 @@
 """A project file read and checked (``load_project``), and the models it describes: the
 engine, the KDF design, the drivetrain's parts for each flywheel device, the crankshaft, the
 rig. Paths in the file are relative to the file's folder."""
+import functools
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -60,7 +61,12 @@ class LoadedProject:
         return path
 
     def engine(self) -> SliderCrankEngine:
-        """The engine of the ``engine`` section."""
+        """The engine of the ``engine`` section (built once: a single-zone model's
+        calibration takes a quarter of a second)."""
+        return self._engine
+
+    @functools.cached_property
+    def _engine(self) -> SliderCrankEngine:
         e = self.project.engine
         cylinder = Cylinder(bore=e.bore, crank_radius=e.stroke / 2, rod_length=e.rod_length,
                             compression_ratio=e.compression_ratio,
