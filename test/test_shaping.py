@@ -1,9 +1,11 @@
 """Command shaping: saturation, dead band, rate limits, fall-back ramp."""
 import math
 
+import numpy as np
 import pytest
 
 from kdf_control.supervision.shaping import CommandShaper
+from kdf_sim.common.units import wrap_phase
 from kdf_sim.common.validation import InputError
 
 
@@ -49,6 +51,26 @@ def test_phase_takes_the_short_way_round_its_circle():
     _, phase = s.update(0.01, 0.001, -period / 2 + 0.05)  # 0.1 rad ahead across the wrap
     # Forward by 0.02 rad towards the wrap (the long way back would give period / 2 - 0.07).
     assert phase == pytest.approx(period / 2 - 0.03)
+
+
+def test_phase_stays_continuous_across_the_period_boundary():
+    """A table phase of i = 2 crossing +pi/2, where it is stored as -pi/2 (the same
+    mechanism): the command goes on past pi/2 instead of jumping a period, which the
+    actuator would have to turn through."""
+    period = math.pi
+    s = CommandShaper(eccentricity_max=0.006, eccentricity_rate=0.02, phase_rate=3.0,
+                      phase_period=period)
+    s.take_over(0.003, 1.4)
+    commands = []
+    for k in range(400):
+        table = wrap_phase(1.4 + 0.001 * k, period)  # 1.4 .. 1.8 rad, wrapped at pi / 2
+        commands.append(s.update(0.001, 0.003, table)[1])
+    steps = np.abs(np.diff(commands))
+    assert steps.max() < 3.0 * 0.001 + 1e-12  # never more than the rate limit allows
+    assert commands[-1] == pytest.approx(1.4 + 0.001 * 399, abs=1e-3)
+    # Beyond the travel the command steps back by a period, into it.
+    s.take_over(0.003, math.pi + 0.2)
+    assert s.phase == pytest.approx(0.2)
 
 
 def test_fall_back_ramps_to_zero_at_its_rate():

@@ -1,11 +1,17 @@
 """Shaping of the actuator command: saturation to the actuator's travel, a dead band on the
 target (a change smaller than the band keeps the target taken before: no dithering), rate
 limits on eccentricity and phase (the phase along the shorter way on its circle), and the
-fall-back ramp to e = 0 that the watchdog asks for when the operating point goes stale."""
+fall-back ramp to e = 0 that the watchdog asks for when the operating point goes stale.
+
+The phase command is continuous: phases a period ``2 pi / i`` apart are the same mechanism,
+but the actuator turns the centre gear through every angle between them, so the command
+steps by a period only where it would leave the actuator's travel (``PHASE_TRAVEL``)."""
 import math
 
 from kdf_sim.common.units import wrap_phase
 from kdf_sim.common.validation import in_range, positive
+
+PHASE_TRAVEL = math.pi  # rad: the phase actuator's end stops, -pi .. pi (as the sim's)
 
 
 class CommandShaper:
@@ -41,14 +47,26 @@ class CommandShaper:
         self.target = (held_e, held_phase)
         self.eccentricity += _limit(held_e - self.eccentricity, self.eccentricity_rate * dt)
         turn = wrap_phase(held_phase - self.phase, self.phase_period)
-        self.phase = wrap_phase(self.phase + _limit(turn, self.phase_rate * dt), self.phase_period)
+        self.phase = self._in_travel(self.phase + _limit(turn, self.phase_rate * dt))
         return self.eccentricity, self.phase
+
+    def _in_travel(self, phase: float) -> float:
+        """``phase`` moved by whole periods into the actuator's travel where it is outside
+        (a period longer than the travel: wrapped about 0)."""
+        period = self.phase_period
+        if period > 2 * PHASE_TRAVEL:
+            return wrap_phase(phase, period)
+        while phase > PHASE_TRAVEL:
+            phase -= period
+        while phase < -PHASE_TRAVEL:
+            phase += period
+        return phase
 
     def take_over(self, eccentricity: float, phase: float) -> None:
         """Starts from where the actuators stand (a controller restarted under a running
         mechanism), not from e = 0: no step in the compensation."""
         self.eccentricity = min(max(eccentricity, 0.0), self.eccentricity_max)
-        self.phase = wrap_phase(phase, self.phase_period)
+        self.phase = self._in_travel(phase)
         self.target = (self.eccentricity, self.phase)
 
     def fall_back(self, dt: float) -> tuple[float, float]:
