@@ -168,10 +168,13 @@ def test_rig_parameter_files_with_extreme_values(capsys, tmp_path, values, field
 
 
 def test_a_recording_that_diverges_is_removed_and_the_rerun_works(capsys, tmp_path):
-    # Without settling the model runs away in the first chunk, after the bag was opened.
+    # Without settling the model runs away in the first chunk, after the bag was opened: at
+    # the largest step the sample rate allows the stiff mesh mode is far beyond RK4's
+    # stability (at the default step it is near the limit, and how soon rounding noise grows
+    # to an overflow then depends on the compiled code).
     bag = tmp_path / 'bag'
     code, _, lines = kdf(capsys, 'rig', '--params', params(tmp_path, STIFF), '--settle', 0,
-                         '--speed-rpm', 6000, '--duration', 0.5, '--bag', bag)
+                         '--speed-rpm', 6000, '--duration', 0.5, '--step', 2e-4, '--bag', bag)
     one_line(lines, code, 2, '--step')
     assert 'diverged at t = 0 s' in lines[0] and leftovers(tmp_path) == []
     code, out, lines = kdf(capsys, 'rig', '--speed-rpm', 600, '--duration', 0.2, '--bag', bag,
