@@ -1,7 +1,8 @@
 """``kdf design``: the fast settings of a candidate against the lookup table's synthesis and
-a small-eccentricity closed form, the bounds' errors, and the front (assembly, limits
-checked at the synthesis's own settings, non-domination, the built-in design beaten,
-reproducibility)."""
+a small-eccentricity closed form, the crankshaft's irregularity and the driveline mode's
+stability against the time-domain drivetrain and Mathieu's equation, the bounds' errors, and
+the front (assembly, limits checked at the synthesis's own settings and in the time domain,
+non-domination, the built-in design beaten, reproducibility)."""
 import math
 from dataclasses import replace
 
@@ -10,16 +11,21 @@ import pytest
 
 from kdf_analysis.sizing_plots import compensated_map_plot, front_plot
 from kdf_control.scheduling.sizing import (
+    STABLE_BELOW,
     OperatingMap,
     SizingBounds,
     front_rows,
     map_residuals,
     size_kdf,
 )
+from kdf_control.scheduling.sizing_irregularity import CrankSide, irregularity
+from kdf_control.scheduling.sizing_objectives import Problem, scaled_masses
 from kdf_control.scheduling.sizing_settings import map_demand, on_map, response
 from kdf_control.scheduling.table import build_table
 from kdf_sim.common.units import RPM
 from kdf_sim.common.validation import InputError
+from kdf_sim.dynamics.drivetrain import build_drivetrain
+from kdf_sim.dynamics.steady import steady_state
 from kdf_sim.models.designs import I3_DESIGN, I4_DESIGN, Design
 from kdf_sim.models.engines import builtin_engine
 from kdf_sim.models.mechanism import Masses, check_assembly, dynamics, rod_force
@@ -27,6 +33,15 @@ from kdf_sim.models.mechanism import Masses, check_assembly, dynamics, rod_force
 SPEEDS = np.array([1000.0, 1800.0, 2600.0, 4000.0])
 LOADS = np.array([0.0, 0.5, 1.0])
 SMALL_MAP = OperatingMap(SPEEDS, LOADS)
+DEFAULT_MAP = OperatingMap(np.linspace(1000, 4000, 31), np.linspace(0, 1, 11))
+# The i4 design the sizing chose before the irregularity constraint: 0.057 kg m^2 of
+# mechanism, 0.127 kg m^2 on the crankshaft with the drivetrain's 0.07.
+LIGHT_R_PG, LIGHT_ROD = 0.01256, 0.0999
+LIGHT_I4 = replace(I4_DESIGN, geometry=replace(I4_DESIGN.geometry, r_cg=2 * LIGHT_R_PG,
+                                               r_pg=LIGHT_R_PG, crank_radius=0.1051,
+                                               rod_length=LIGHT_ROD),
+                   masses=scaled_masses(I4_DESIGN, 0.0521, LIGHT_R_PG, LIGHT_ROD),
+                   eccentricity_max=0.00593)
 
 
 @pytest.fixture(scope='module')
@@ -89,6 +104,120 @@ def test_main_order_of_a_flywheel_alone_follows_the_small_eccentricity_closed_fo
     assert main == pytest.approx(expected, rel=1e-3)
 
 
+def fast_point(design, speed_rpm, load):
+    """The fast model's figures of ``design`` on its engine at one map point."""
+    engine = builtin_engine(design.engine)
+    demand = map_demand(engine, np.array([float(speed_rpm)]), np.array([float(load)]),
+                        np.ones((1, 1)), design.geometry.ratio)
+    return on_map(response(design), demand)
+
+
+def time_domain(design, speed_rpm, load, eccentricity, phase, device='kdf'):
+    """The crankshaft's (w_max - w_min) / w_mean over the last cycle of the drivetrain's
+    steady state on the dyno, and whether it became periodic."""
+    engine = builtin_engine(design.engine)
+    model = build_drivetrain(engine, device, design)
+    state = steady_state(model, speed_rpm * RPM, load, engine.main_order,
+                         eccentricity=eccentricity, phase=phase, max_cycles=200)
+    crank = state.samples[:, model.n + model.names.index('crankshaft')]
+    return float(np.ptp(crank) / np.mean(crank)), state.converged
+
+
+# (design, rpm, load, at e = 0 instead of the synthesis's setting). Low speed, full load,
+# where the constraint binds (the first two saturate the travel): within -15 % .. +15 %; the
+# estimate is low near the driveline's mode (i3 at 1000 rpm: the main order at 0.9 times
+# twice the mode) and an upper bound above it (up to +45 % where the harmonics do not peak
+# together, at small irregularities).
+IRREGULARITY_CASES = [
+    (I4_DESIGN, 1000, 1.0, False, 0.85, 1.15), (I3_DESIGN, 1000, 1.0, False, 0.85, 1.15),
+    (I4_DESIGN, 1000, 1.0, True, 0.85, 1.15), (I3_DESIGN, 1000, 1.0, True, 0.85, 1.15),
+    (I4_DESIGN, 1300, 1.0, False, 0.85, 1.15), (LIGHT_I4, 1100, 1.0, False, 0.85, 1.15),
+    (I4_DESIGN, 2000, 1.0, False, 1.0, 1.45), (I3_DESIGN, 2000, 1.0, True, 1.0, 1.45),
+    (I4_DESIGN, 2500, 0.5, True, 1.0, 1.45), (I3_DESIGN, 4000, 1.0, False, 1.0, 1.45),
+]
+
+
+@pytest.mark.parametrize('design, speed_rpm, load, rigid, low, high', IRREGULARITY_CASES)
+def test_irregularity_estimate_against_the_time_domain(design, speed_rpm, load, rigid, low,
+                                                       high):
+    # At e = 0 the mechanism turns rigidly: a travel of 1 um is that for the fast model.
+    fast = fast_point(replace(design, eccentricity_max=1e-6) if rigid else design, speed_rpm,
+                      load)
+    e, beta = (0.0, 0.0) if rigid else (fast.eccentricity[0, 0], fast.phase[0, 0])
+    measured, periodic = time_domain(design, speed_rpm, load, e, beta)
+    assert periodic and fast.multiplier[0, 0] < 1.0
+    assert low * measured <= fast.irregularity[0, 0] <= high * measured
+
+
+# (design, device, rpm, unstable): the driveline's first mode (15.9 Hz with the light
+# design's 0.127 kg m^2, 13.1 Hz with the built-in's 0.176) pumped near twice its frequency.
+# A single mass flywheel of 0.16 kg m^2 (a flywheel-only mechanism of 0.09 on the 0.07) is
+# pumped so by the engine's torque alone.
+SMF_I4 = replace(I4_DESIGN, masses=Masses(flywheel=0.09), eccentricity_max=1e-6)
+STABILITY_CASES = [(LIGHT_I4, 'kdf', 1000, True), (LIGHT_I4, 'kdf', 1100, False),
+                   (I4_DESIGN, 'kdf', 800, True), (I4_DESIGN, 'kdf', 1000, False),
+                   (SMF_I4, 'smf', 850, True), (SMF_I4, 'smf', 1000, False),
+                   (I3_DESIGN, 'kdf', 1100, False)]
+
+
+@pytest.mark.parametrize('design, device, speed_rpm, unstable', STABILITY_CASES)
+def test_driveline_mode_stability_against_the_time_domain(design, device, speed_rpm,
+                                                          unstable):
+    fast = fast_point(design, speed_rpm, 1.0)
+    e, beta = fast.eccentricity[0, 0], fast.phase[0, 0]
+    measured, periodic = time_domain(design, speed_rpm, 1.0, e, beta, device)
+    assert (fast.multiplier[0, 0] >= 1.0) == unstable
+    assert (fast.max_irregularity == math.inf) == unstable
+    if unstable:  # the swing grows far past the rigid body's, or never settles
+        assert not periodic or measured > 2 * fast.irregularity[0, 0]
+    else:
+        assert periodic and measured < 1.2 * fast.irregularity[0, 0]
+
+
+@pytest.mark.parametrize('a, q', [(1.0, 0.05), (1.03, 0.05), (0.98, 0.05), (1.1, 0.05),
+                                  (0.9, 0.05)])
+def test_floquet_multiplier_follows_mathieus_equation(a, q):
+    # x'' + (a - 2 q cos 2t) x = 0 near its first instability region: the multiplier over
+    # the period pi is exp(pi mu), mu = sqrt(q^2 - (a - 1)^2) / 2 inside, 1 outside
+    # (undamped: det = 1). Here t = i phi / 2: a = 4 k / (i^2 J W^2), q = 2 |R| / (i J W^2),
+    # from a residual torque of the main order alone on a mechanism of no torque.
+    ratio, speed, inertia = 2.0, 100.0, 0.1
+    crank = CrankSide(inertia, a * ratio ** 2 * inertia * speed ** 2 / 4, 0.0)
+    residual = np.array([[q * ratio * inertia * speed ** 2 / 2, 0, 0, 0]], dtype=complex)
+    _, multiplier = irregularity(residual, np.zeros((1, 4), dtype=complex), np.zeros(1),
+                                 np.array([speed]), ratio, crank)
+    mu = math.sqrt(max(q * q - (a - 1) ** 2, 0.0)) / 2
+    assert multiplier[0] == pytest.approx(math.exp(math.pi * mu), abs=2e-3)
+    # Damped and unpumped: the free decay exp(-c T / 2 J) over one period T = 2 pi / (i W).
+    _, decay = irregularity(np.zeros((1, 4), dtype=complex), np.zeros((1, 4), dtype=complex),
+                            np.zeros(1), np.array([speed]), ratio,
+                            CrankSide(inertia, crank.stiffness, 2.0))
+    period = 2 * math.pi / (ratio * speed)
+    assert decay[0] == pytest.approx(math.exp(-2.0 * period / (2 * inertia)), rel=1e-4)
+
+
+def test_the_built_in_designs_keep_the_irregularity_limit_and_the_light_one_does_not():
+    limit = SizingBounds().irregularity_limit
+    for design in (I3_DESIGN, I4_DESIGN, LIGHT_I4):
+        engine = builtin_engine(design.engine)
+        demand = map_demand(engine, DEFAULT_MAP.speed_rpm, DEFAULT_MAP.load, DEFAULT_MAP.weight,
+                            design.geometry.ratio)
+        below = map_demand(engine, 1000 * STABLE_BELOW, DEFAULT_MAP.load,
+                           np.ones((STABLE_BELOW.size, 11)), design.geometry.ratio)
+        problem = Problem(base=design, demand=demand, bounds=SizingBounds(),
+                          ratio=design.geometry.ratio, below=below)
+        evaluation = problem.evaluate_designs([design])[0]
+        figures = on_map(response(design), demand)
+        # The light design's rigid-body irregularity is within the limit (0.164 at
+        # 1000 rpm full load): its driveline mode is unstable there, and that excludes it.
+        assert np.max(figures.irregularity) < limit
+        if design is LIGHT_I4:
+            assert evaluation.irregularity == math.inf and evaluation.violation[3] > 0
+            assert not evaluation.feasible
+        else:
+            assert evaluation.feasible and evaluation.irregularity < limit
+
+
 @pytest.mark.parametrize('field, kwargs', [
     ('design.bounds.crank_radius', {'crank_radius': (0.1, 0.05)}),
     ('design.bounds.rod_length[0]', {'rod_length': (-0.01, 0.1)}),
@@ -98,10 +227,24 @@ def test_main_order_of_a_flywheel_alone_follows_the_small_eccentricity_closed_fo
     ('design.bounds.rod_force_limit', {'rod_force_limit': -1.0}),
     ('design.bounds.drive_torque_limit', {'drive_torque_limit': math.inf}),
     ('design.bounds.eccentricity_max', {'eccentricity_max': (0.007, 0.008)}),
+    ('design.bounds.irregularity_limit', {'irregularity_limit': 0.0}),
+    ('design.bounds.irregularity_limit', {'irregularity_limit': 2.5}),
+    ('design.bounds.irregularity_limit', {'irregularity_limit': 'smooth'}),
 ])
 def test_bounds_errors_name_the_field(field, kwargs):
     with pytest.raises(InputError) as error:
         SizingBounds(**kwargs)
+    assert error.value.field == field
+
+
+@pytest.mark.parametrize('field, kwargs', [
+    ('crank_inertia', {'crank_inertia': 0.0}),
+    ('driveline_stiffness', {'driveline_stiffness': math.nan}),
+    ('driveline_damping', {'driveline_damping': -1.0}),
+])
+def test_crank_side_errors_name_the_field(i4, field, kwargs):
+    with pytest.raises(InputError) as error:
+        size_kdf(i4, I4_DESIGN, SMALL_MAP, population=4, generations=1, **kwargs)
     assert error.value.field == field
 
 
@@ -138,6 +281,7 @@ def test_every_front_point_assembles_keeps_its_travel_and_limits(front, i4):
             assert low <= value <= high
         assert p.max_rod_force <= bounds.rod_force_limit
         assert p.max_drive_torque <= bounds.drive_torque_limit
+        assert p.max_irregularity <= bounds.irregularity_limit
     # The limits hold at the synthesis's settings too (computed without the fast model),
     # for the chosen design and the front's ends.
     for index in {0, front.chosen, len(front.points) - 1}:
@@ -147,6 +291,23 @@ def test_every_front_point_assembles_keeps_its_travel_and_limits(front, i4):
         assert force == pytest.approx(p.max_rod_force, rel=5e-3)
         assert force <= bounds.rod_force_limit * 1.005
         assert torque <= bounds.drive_torque_limit * 1.005
+
+
+def test_the_front_keeps_the_irregularity_limit_in_the_time_domain(front):
+    # The lightest design and the chosen one at the map's low speeds at full load (where the
+    # irregularity is largest): periodic, and within the limit to the estimate's tolerance.
+    # (Below the map the lightest sit on the stability's edge, where the time domain's
+    # unstable band begins some 25 rpm off the linear one's.)
+    limit = SizingBounds().irregularity_limit
+    for index in {0, front.chosen}:
+        design = front.points[index].design
+        for speed_rpm in SPEEDS[:2]:
+            fast = fast_point(design, speed_rpm, 1.0)
+            measured, periodic = time_domain(design, speed_rpm, 1.0, fast.eccentricity[0, 0],
+                                             fast.phase[0, 0])
+            assert periodic and measured < 1.2 * fast.irregularity[0, 0]
+            assert measured <= limit / 0.85
+            assert fast.irregularity[0, 0] <= front.points[index].max_irregularity
 
 
 def test_the_front_is_non_dominated_and_sorted(front):
@@ -162,8 +323,9 @@ def test_the_front_is_non_dominated_and_sorted(front):
 
 
 def test_the_chosen_design_beats_the_built_in_one(front):
-    # Measured (seed 3, this map): chosen 25.0 N m at 0.070 kg m^2 against the built-in
-    # design's 62.7 N m at 0.106 kg m^2; the engine alone leaves 371 N m.
+    # Measured (seed 3, this map): chosen 17.7 N m at 0.092 kg m^2 (irregularity 0.087)
+    # against the built-in design's 62.7 N m at 0.106 kg m^2 (0.179); the engine alone
+    # leaves 371 N m.
     chosen, baseline = front.points[front.chosen], front.baseline
     assert baseline is not None and baseline.feasible
     assert chosen.residual <= baseline.residual

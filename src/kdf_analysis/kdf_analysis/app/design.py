@@ -56,6 +56,19 @@ def problem(project, args):
     return operating_map, bounds, base, seed, population, generations
 
 
+def drivetrain_of(project):
+    """What the sizing's irregularity and stability checks need of the project's KDF
+    drivetrain: the inertia on the crankshaft beside the mechanism (the crankshaft, all of a
+    lumped one, and the carrier), and its first mode's spring: the clutch damper and the
+    driveline in series, with the clutch's damping."""
+    d = project.clutch('kdf')
+    crankshaft = project.crankshaft()
+    inertia = d.crankshaft if crankshaft is None else sum(crankshaft.inertias)
+    stiffness = 1.0 / (1.0 / d.clutch_stiffness + 1.0 / d.driveline_stiffness)
+    return {'crank_inertia': inertia + d.kdf_carrier, 'driveline_stiffness': stiffness,
+            'driveline_damping': d.clutch_damping}
+
+
 def main(args, ros):
     from kdf_sim.common.outputs import output_file, output_folder
     project = project_of(args)
@@ -74,7 +87,8 @@ def main(args, ros):
                    enabled=not args.no_progress)
     try:
         front = size_kdf(engine, base, operating_map, bounds, workers, seed, bar.update,
-                         population=population, generations=generations)
+                         population=population, generations=generations,
+                         **drivetrain_of(project))
     finally:
         bar.close()
     chosen = front.points[front.chosen].design
@@ -118,6 +132,7 @@ def result(project, front, paths):
             return None
         g, m = point.design.geometry, point.design.masses
         return {'residual_nm': point.residual, 'added_inertia_kg_m2': point.added_inertia,
+                'max_irregularity': point.max_irregularity,
                 'flywheel_kg_m2': m.flywheel, 'crank_radius_m': g.crank_radius,
                 'rod_length_m': g.rod_length, 'r_pg_m': g.r_pg, 'r_cg_m': g.r_cg,
                 'eccentricity_max_m': point.design.eccentricity_max,

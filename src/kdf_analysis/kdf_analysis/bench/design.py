@@ -11,9 +11,9 @@ MAP_LOAD = np.linspace(0, 1, 11)
 
 def bench_design(quick):
     """Rows: the sizing's wall time on two processes and on one (quick: 20 generations
-    instead of the default), the chosen design's residual against the built-in design's,
-    and its 30 x 11 table's time."""
-    from kdf_control.scheduling.sizing import GENERATIONS, OperatingMap, size_kdf
+    instead of the default), the chosen design's residual and crankshaft irregularity
+    against the built-in design's, and its 30 x 11 table's time."""
+    from kdf_control.scheduling.sizing import GENERATIONS, OperatingMap, SizingBounds, size_kdf
     from kdf_control.scheduling.table import build_table
     from kdf_sim.models.designs import I4_DESIGN
     from kdf_sim.models.engines import builtin_engine
@@ -42,6 +42,11 @@ def bench_design(quick):
          'figure': chosen.residual, 'unit': 'N m (weighted RMS)', 'target': '<= built-in',
          'baseline': baseline.residual, 'baseline_name': 'built-in I4_DESIGN',
          'ratio': chosen.residual / baseline.residual},
+        {'name': 'kdf design i4: chosen crankshaft irregularity, worst map point',
+         'figure': chosen.max_irregularity, 'unit': '(w_max - w_min) / w_mean',
+         'target': f'<= {SizingBounds().irregularity_limit:g} (irregularity_limit)',
+         'baseline': baseline.max_irregularity, 'baseline_name': 'built-in I4_DESIGN',
+         'ratio': chosen.max_irregularity / baseline.max_irregularity},
         {'name': 'lookup table 30 x 11 of the chosen design', 'figure': table, 'unit': 's',
          'target': '< 30 (30 x 11)'},
     ]

@@ -11,10 +11,14 @@ chosen within ``SizingBounds`` for two objectives, as a Pareto front:
   (kg m^2), the largest over the travel.
 
 Constraints: assembly over the whole travel, the travel within the planet radius and the
-actuator's travel, the rod force and the drive torque within their limits at the settings
-over the map. The optimiser is pymoo's NSGA-II (measured against scipy's differential
-evolution on an epsilon-constraint sweep: a front of larger hypervolume in fewer
-evaluations); each candidate is evaluated by the fast model of ``sizing_settings``.
+actuator's travel, the rod force, the drive torque and the crankshaft's cyclic irregularity
+within their limits at the settings over the map, and the driveline's first mode stable
+there and down to ``STABLE_BELOW`` of the map's lowest speed (``sizing_irregularity``: a
+light crankshaft puts the mode where the main order pumps it, and the swing grows).
+
+The optimiser is pymoo's NSGA-II (measured against scipy's differential evolution on an
+epsilon-constraint sweep: a front of larger hypervolume in fewer evaluations); each
+candidate is evaluated by the fast model of ``sizing_settings``.
 
 The chosen point: the one of least added inertia whose residual is within ``CHOSEN_SHARE``
 of the engine's own weighted RMS main order above the least residual on the front."""
@@ -25,6 +29,12 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from kdf_control.scheduling.sizing_irregularity import (
+    CRANK_INERTIA,
+    DRIVELINE_DAMPING,
+    DRIVELINE_STIFFNESS,
+    CrankSide,
+)
 from kdf_control.scheduling.sizing_objectives import Evaluation, Problem, SizingBounds
 from kdf_control.scheduling.sizing_settings import map_demand, on_map, response
 from kdf_sim.common.batch import run_jobs
@@ -41,6 +51,10 @@ MAX_MAP_POINTS = 5000  # the map's points: each costs an engine evaluation and a
 POPULATION = 100  # NSGA-II population and generations of ``kdf design`` (measured: README)
 GENERATIONS = 100
 CHOSEN_SHARE = 0.05  # of the engine's weighted RMS main order: -26 dB of it
+# Fractions of the map's lowest speed where the first mode must be stable too: without them
+# the lightest designs put its unstable band (10 to 15 % wide in speed at full load) just
+# below the map, where the engine passes on its way to idle.
+STABLE_BELOW = np.array([0.9, 0.925, 0.95, 0.975])
 DEFAULT_BOUNDS = SizingBounds()  # frozen: one instance serves every call
 
 
@@ -79,8 +93,9 @@ class OperatingMap:
 @dataclass
 class FrontPoint:
     """A design and its figures over the map: the weighted RMS main-order residual (N m), the
-    added inertia (kg m^2), the largest rod force (N) and drive torque (N m) at its settings,
-    and whether it keeps every constraint."""
+    added inertia (kg m^2), the largest rod force (N), drive torque (N m) and crankshaft
+    irregularity ``(w_max - w_min) / w_mean`` (infinite: the driveline's first mode unstable
+    at some point) at its settings, and whether it keeps every constraint."""
 
     design: Design
     residual: float
@@ -88,6 +103,7 @@ class FrontPoint:
     max_rod_force: float
     max_drive_torque: float
     feasible: bool
+    max_irregularity: float
 
 
 @dataclass
@@ -109,11 +125,17 @@ class Front:
 def size_kdf(engine: SliderCrankEngine, base: Design, operating_map: OperatingMap,
              bounds: SizingBounds = DEFAULT_BOUNDS, workers: int = 2, seed: int = 0,
              progress: Callable[[int, int], None] | None = None, *,
-             population: int = POPULATION, generations: int = GENERATIONS) -> Front:
+             population: int = POPULATION, generations: int = GENERATIONS,
+             crank_inertia: float = CRANK_INERTIA,
+             driveline_stiffness: float = DRIVELINE_STIFFNESS,
+             driveline_damping: float = DRIVELINE_DAMPING) -> Front:
     """The front of KDF designs for ``engine`` over ``operating_map``: NSGA-II with
     ``population`` candidates over ``generations`` (reproducible with ``seed``), each
     generation evaluated on ``workers`` processes; ``progress(done, total)`` in candidate
-    evaluations."""
+    evaluations. The crankshaft carries ``crank_inertia`` (kg m^2) beside the mechanism and
+    drives the load through ``driveline_stiffness`` (N m/rad) and ``driveline_damping``
+    (N m s/rad); defaults: ``Driveline``'s crankshaft + KDF carrier, clutch damper in series
+    with the driveline, the clutch damper's damping."""
     started = time.monotonic()
     workers = integer('workers', workers, 1, 256)
     seed = integer('seed', seed, 0, 2 ** 32 - 1)
@@ -122,7 +144,11 @@ def size_kdf(engine: SliderCrankEngine, base: Design, operating_map: OperatingMa
     ratio = float(engine.main_order)
     demand = map_demand(engine, operating_map.speed_rpm, operating_map.load,
                         operating_map.weight, ratio)
-    problem = Problem(base=base, demand=demand, bounds=bounds, ratio=ratio)
+    crank = CrankSide(crank_inertia, driveline_stiffness, driveline_damping)
+    below = map_demand(engine, operating_map.speed_rpm[0] * STABLE_BELOW, operating_map.load,
+                       np.ones((STABLE_BELOW.size, operating_map.load.size)), ratio)
+    problem = Problem(base=base, demand=demand, bounds=bounds, ratio=ratio, crank=crank,
+                      below=below)
     x, evaluations = _optimise(problem, population, generations, workers, seed, progress)
     found = problem.evaluate(x)
     points = [_point(e) for e in _non_dominated(found)]
@@ -146,7 +172,7 @@ def _optimise(problem, population, generations, workers, seed, progress):
 
     class Sizing(Vectorised):
         def __init__(self):
-            super().__init__(n_var=5, n_obj=2, n_ieq_constr=3, xl=0.0, xu=1.0)
+            super().__init__(n_var=5, n_obj=2, n_ieq_constr=4, xl=0.0, xu=1.0)
 
         def _evaluate(self, x, out, *args, **kwargs):
             chunks = [(problem, part) for part in np.array_split(x, min(workers, len(x)))]
@@ -192,7 +218,7 @@ def _point(evaluation: Evaluation) -> FrontPoint:
     e = evaluation
     return FrontPoint(design=e.design, residual=e.residual, added_inertia=e.added_inertia,
                       max_rod_force=e.rod_force, max_drive_torque=e.drive_torque,
-                      feasible=e.feasible)
+                      feasible=e.feasible, max_irregularity=e.irregularity)
 
 
 def _chosen(points, engine_residual):
@@ -204,7 +230,7 @@ def front_rows(front: Front) -> list[dict]:
     """Rows for JSON or CSV: ``role`` (front, chosen, baseline), ``point`` (index on the
     front, None for the baseline), the design's parameters by name (SI: m, kg, kg m^2) and
     its figures (residual N m, added_inertia kg m^2, max_rod_force N, max_drive_torque N m,
-    feasible)."""
+    max_irregularity (dimensionless; infinite: unstable), feasible)."""
     rows = []
     labelled = [('chosen' if i == front.chosen else 'front', i, p)
                 for i, p in enumerate(front.points)]
@@ -217,7 +243,8 @@ def front_rows(front: Front) -> list[dict]:
         row.update({f.name: getattr(d.masses, f.name) for f in fields(Masses)})
         row.update(eccentricity_max=d.eccentricity_max, residual=p.residual,
                    added_inertia=p.added_inertia, max_rod_force=p.max_rod_force,
-                   max_drive_torque=p.max_drive_torque, feasible=p.feasible)
+                   max_drive_torque=p.max_drive_torque,
+                   max_irregularity=p.max_irregularity, feasible=p.feasible)
         rows.append(row)
     return rows
 

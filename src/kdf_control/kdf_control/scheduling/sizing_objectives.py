@@ -7,10 +7,12 @@ planet radius over their bounds, and the eccentricity travel over its bounds cli
 planet radius and the actuator's travel (so every candidate keeps those two by construction).
 The carrier radius follows from the engine's main order, ``r_cg = i r_pg``; the other masses
 are the base design's, scaled with the dimensions (``scaled_masses``)."""
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 
+from kdf_control.scheduling.sizing_irregularity import DEFAULT_CRANK, CrankSide
 from kdf_control.scheduling.sizing_settings import MapDemand, on_maps, response
 from kdf_sim.common.validation import InputError, in_range, positive
 from kdf_sim.models.designs import Design
@@ -45,7 +47,16 @@ class SizingBounds:
       270 MPa; the built-in designs need 7 and 13 kN on their engines over 1000..4000 rpm).
     - ``drive_torque_limit`` (N m): the most drive torque of the mechanism (the load of the
       gears and the carrier) over the map (1000 N m: about three times the engines' peak
-      mean torque; the built-in designs need 360 and 660 N m)."""
+      mean torque; the built-in designs need 360 and 660 N m).
+    - ``irregularity_limit`` (dimensionless, (0, 2]): the most cyclic irregularity
+      ``(w_max - w_min) / w_mean`` of the crankshaft at the settings over the map
+      (``sizing_irregularity``; a design whose driveline mode is unstable somewhere has no
+      bound). 0.25, +-12.5 % of the mean speed: a passenger car's crankshaft on a single
+      mass flywheel at 1000 rpm full load swings by about +-15 % (this drivetrain's 0.16 kg m^2
+      one: 0.34 with the 2.0 l diesel, 0.28 with the 1.0 l petrol engine, by the same
+      estimate); a KDF may not make it rougher, with a margin for the estimate's 15 % below
+      the time domain near the driveline's mode. The built-in designs keep 0.18 and 0.20 on
+      their engines over 1000..4000 rpm."""
 
     flywheel: tuple[float, float] = (0.02, 0.25)
     crank_radius: tuple[float, float] = (0.04, 0.12)
@@ -55,6 +66,7 @@ class SizingBounds:
     actuator_travel: float = 0.006
     rod_force_limit: float = 20e3
     drive_torque_limit: float = 1000.0
+    irregularity_limit: float = 0.25
 
     def __post_init__(self):
         for name in ('flywheel', 'crank_radius', 'rod_length', 'r_pg', 'eccentricity_max'):
@@ -65,6 +77,9 @@ class SizingBounds:
                            ('drive_torque_limit', 'N m')):
             object.__setattr__(self, name, positive(f'design.bounds.{name}', getattr(self, name),
                                                     unit))
+        object.__setattr__(self, 'irregularity_limit', in_range(
+            'design.bounds.irregularity_limit', self.irregularity_limit, 0.0, 2.0,
+            low_open=True))
         least = min(self.actuator_travel, self.r_pg[0], self.eccentricity_max[1])
         if self.eccentricity_max[0] >= least:
             raise InputError('design.bounds.eccentricity_max',
@@ -112,14 +127,17 @@ def clearance(carrier: float, eccentricity_max: float, crank_radius: float,
 class Evaluation:
     """A candidate's design (None where it cannot assemble), objectives (weighted RMS
     main-order residual, N m; added inertia, kg m^2), peaks over the map at its settings
-    (N, N m) and ``violation`` of the three constraints (assembly clearance, rod force,
-    drive torque; each <= 0 when kept, as a fraction of its limit)."""
+    (N, N m), the largest irregularity (infinite where the driveline's mode is unstable; NaN
+    if not built) and ``violation`` of the four constraints (assembly clearance, rod force,
+    drive torque, irregularity; each <= 0 when kept, as a fraction of its limit; the last
+    the larger of the irregularity's and the first mode's Floquet multiplier's excess)."""
 
     design: Design | None
     residual: float
     added_inertia: float
     rod_force: float
     drive_torque: float
+    irregularity: float
     violation: np.ndarray
 
     @property
@@ -131,12 +149,16 @@ class Evaluation:
 @dataclass(frozen=True)
 class Problem:
     """The sizing of a KDF for the map ``demand`` within ``bounds``, from ``base`` (its masses,
-    branch and engine name), at the main order ``ratio``."""
+    branch and engine name), at the main order ``ratio``, on a crankshaft with ``crank``;
+    ``below``: points below the map's speeds where the driveline's first mode must be stable
+    too (the irregularity limit holds on the map)."""
 
     base: Design
     demand: MapDemand
     bounds: SizingBounds
     ratio: float
+    crank: CrankSide = DEFAULT_CRANK
+    below: MapDemand | None = None
 
     def parameters(self, x: np.ndarray) -> dict[str, float]:
         """The parameters (SI) of the candidate ``x`` in the unit box, by name."""
@@ -167,8 +189,9 @@ class Problem:
             gap = clearance(carrier, v['eccentricity_max'], v['crank_radius'], v['rod_length'])
             if gap < CLEARANCE * carrier:
                 # Objectives of no use (the constraint ranks it): those of no compensation.
-                done.append(Evaluation(None, self.demand.rms, v['flywheel'], 0.0, 0.0,
-                                       np.array([UNBUILT + CLEARANCE - gap / carrier, 0, 0])))
+                done.append(Evaluation(None, self.demand.rms, v['flywheel'], 0.0, 0.0, np.nan,
+                                       np.array([UNBUILT + CLEARANCE - gap / carrier, 0, 0,
+                                                 0])))
             else:
                 done.append(None)
                 built[i] = self.design(v)
@@ -179,17 +202,30 @@ class Problem:
     def evaluate_designs(self, designs: list[Design]) -> list[Evaluation]:
         """The designs over the map (the baseline is evaluated so too), fitted together in
         blocks of a bounded size."""
-        block = max(1, BLOCK // self.demand.weight.size)
+        below = self.below
+        block = max(1, BLOCK // (self.demand.weight.size
+                                 + (0 if below is None else below.weight.size)))
         evaluations = []
         for start in range(0, len(designs), block):
             part = designs[start:start + block]
             tables = [response(d) for d in part]
-            for d, table, figures in zip(part, tables, on_maps(tables, self.demand), strict=True):
-                g = d.geometry
+            margins = ([None] * len(part) if below is None
+                       else [m.multiplier for m in on_maps(tables, below, self.crank)])
+            for d, table, figures, margin in zip(part, tables,
+                                                 on_maps(tables, self.demand, self.crank),
+                                                 margins, strict=True):
+                g, b = d.geometry, self.bounds
                 gap = clearance(g.carrier, d.eccentricity_max, g.crank_radius, g.rod_length)
+                multiplier = float(np.max(figures.multiplier if margin is None
+                                          else np.append(figures.multiplier, margin)))
+                worst = float(np.max(figures.irregularity))
+                # The multiplier's excess keeps the ranking smooth where the mode is unstable.
                 violation = np.array([CLEARANCE - gap / g.carrier,
-                                      figures.rod_force / self.bounds.rod_force_limit - 1.0,
-                                      figures.drive_torque / self.bounds.drive_torque_limit - 1])
+                                      figures.rod_force / b.rod_force_limit - 1.0,
+                                      figures.drive_torque / b.drive_torque_limit - 1.0,
+                                      max(worst / b.irregularity_limit, multiplier) - 1.0])
                 evaluations.append(Evaluation(d, figures.rms, table.inertia, figures.rod_force,
-                                              figures.drive_torque, violation))
+                                              figures.drive_torque,
+                                              worst if multiplier < 1.0 else math.inf,
+                                              violation))
         return evaluations

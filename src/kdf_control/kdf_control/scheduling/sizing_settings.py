@@ -11,12 +11,14 @@ coefficients and peaks taken as polynomials in the eccentricity through those po
 map point
 the synthesis's least squares over one period (eq. 8) is, by Parseval, the least squares
 over the harmonics ``h i``; it is solved for ``(e, beta)`` by a few Newton steps from the
-setting that cancels the main order alone."""
+setting that cancels the main order alone. At those settings the crankshaft's irregularity
+and the stability of the driveline's first mode follow (``sizing_irregularity``)."""
 import math
 from dataclasses import dataclass
 
 import numpy as np
 
+from kdf_control.scheduling.sizing_irregularity import DEFAULT_CRANK, CrankSide, irregularity
 from kdf_control.scheduling.synthesis import engine_demand, main_order_coefficient, period_angles
 from kdf_sim.common.units import RPM
 from kdf_sim.models.designs import Design
@@ -46,12 +48,14 @@ class Response:
     torque's harmonics ``h i`` (N m s^2, one row per harmonic), ``drive_torque`` and
     ``rod_force``, the peaks of |drive torque| (N m s^2) and |rod force| (N s^2) over a
     period; ``inertia``: the largest period-mean reduced inertia at the crankshaft over the
-    travel (kg m^2)."""
+    travel (kg m^2); ``mean_inertia``: that period mean (kg m^2) as a polynomial of the
+    powers 0, 1, 2, ..."""
 
     coefficients: np.ndarray
     drive_torque: np.ndarray
     rod_force: np.ndarray
     inertia: float
+    mean_inertia: np.ndarray
     eccentricity_max: float
     ratio: float
 
@@ -60,7 +64,9 @@ def response(design: Design, angles: int = ANGLES) -> Response:
     """The table of ``design`` (the phase shifts no peak: it is taken 0)."""
     phi = period_angles(design, angles)
     ratio = design.geometry.ratio
-    samples, torques, forces, inertia = [], [], [], 0.0
+    samples, torques, forces, means = [], [], [], []
+    # At e = 0 the mechanism turns rigidly: its inertia is constant.
+    rigid = float(dynamics(design.geometry, design.masses, 0.0, 0.0, phi[:1]).inertia[0])
     for e in FRACTIONS * design.eccentricity_max:
         d = dynamics(design.geometry, design.masses, float(e), 0.0, phi)
         torque = d.drive_torque(1.0)
@@ -68,9 +74,10 @@ def response(design: Design, angles: int = ANGLES) -> Response:
         samples.append(2.0 * np.fft.rfft(torque)[HARMONICS] / angles)
         torques.append(np.max(np.abs(torque)))
         forces.append(np.max(np.abs(rod_force(d.kinematics, design.masses.flywheel, 1.0))))
-        inertia = max(inertia, float(np.mean(d.inertia)))
+        means.append(float(np.mean(d.inertia)))
     return Response(coefficients=(_FIT @ np.array(samples)).T, drive_torque=_FIT @ torques,
-                    rod_force=_FIT @ forces, inertia=inertia,
+                    rod_force=_FIT @ forces, inertia=max(means),
+                    mean_inertia=np.concatenate(([rigid], _FIT @ (np.array(means) - rigid))),
                     eccentricity_max=design.eccentricity_max, ratio=ratio)
 
 
@@ -111,7 +118,8 @@ def map_demand(engine: SliderCrankEngine, speed_rpm: np.ndarray, load: np.ndarra
 class MapFigures:
     """A candidate over the map at its settings: eccentricity (m) and phase (rad) grids, the
     main-order residual (N m grid) and its weighted RMS, the largest rod force (N) and
-    drive torque (N m) at those settings."""
+    drive torque (N m) at those settings, the crankshaft's rigid-body ``irregularity`` and
+    the driveline's first-mode Floquet ``multiplier`` (grids; ``sizing_irregularity``)."""
 
     eccentricity: np.ndarray
     phase: np.ndarray
@@ -119,14 +127,24 @@ class MapFigures:
     rms: float
     rod_force: float
     drive_torque: float
+    irregularity: np.ndarray
+    multiplier: np.ndarray
+
+    @property
+    def max_irregularity(self) -> float:
+        """The largest irregularity over the map; infinite if the first mode is unstable at
+        some point (its swing grows without bound)."""
+        return float(np.max(self.irregularity)) if np.max(self.multiplier) < 1.0 else math.inf
 
 
-def on_map(table: Response, demand: MapDemand) -> MapFigures:
-    """The candidate tabulated in ``table`` at every point of ``demand``."""
-    return on_maps([table], demand)[0]
+def on_map(table: Response, demand: MapDemand, crank: CrankSide = DEFAULT_CRANK) -> MapFigures:
+    """The candidate tabulated in ``table`` at every point of ``demand``, on a crankshaft
+    with ``crank``."""
+    return on_maps([table], demand, crank)[0]
 
 
-def on_maps(tables: list[Response], demand: MapDemand) -> list[MapFigures]:
+def on_maps(tables: list[Response], demand: MapDemand,
+            crank: CrankSide = DEFAULT_CRANK) -> list[MapFigures]:
     """``on_map`` of each table (of one main order), computed together: the fits of all
     candidates and map points are one set of array operations."""
     shape = demand.harmonics.shape[:2]
@@ -137,16 +155,26 @@ def on_maps(tables: list[Response], demand: MapDemand) -> list[MapFigures]:
     fraction, phase = _start(stack, ratio, target, square)
     for _ in range(STEPS):
         fraction, phase = _step(stack, ratio, target, square, fraction, phase)
-    main = _harmonics(stack, fraction)[0][..., 0]
-    residual = np.abs(target[:, 0] - square * main * np.exp(-1j * ratio * phase))
+    mechanism = _harmonics(stack, fraction)[0] * np.exp(-1j * ratio * HARMONICS
+                                                        * phase[..., None])
+    left = target - square[:, None] * mechanism
+    mean = np.stack([t.mean_inertia for t in tables])
+    inertia = mean[:, :1] + (fraction[..., None] ** _POWERS @ mean[:, 1:, None])[..., 0]
+    speed = np.tile(np.repeat(demand.speed, shape[1]), len(tables))
+    delta, multiplier = irregularity(left.reshape(-1, HARMONICS.size),
+                                     mechanism.reshape(-1, HARMONICS.size), inertia.ravel(),
+                                     speed, ratio, crank)
+    residual = np.abs(left[..., 0])
     figures = []
-    for t, s, beta, left in zip(tables, fraction, phase, residual, strict=True):
+    for c, (t, s, beta, main) in enumerate(zip(tables, fraction, phase, residual, strict=True)):
+        at = slice(c * s.size, (c + 1) * s.size)
         figures.append(MapFigures(
             eccentricity=(s * t.eccentricity_max).reshape(shape), phase=beta.reshape(shape),
-            residual=left.reshape(shape), rms=float(np.sqrt(np.sum(demand.weight.ravel()
-                                                                   * left ** 2))),
+            residual=main.reshape(shape), rms=float(np.sqrt(np.sum(demand.weight.ravel()
+                                                                   * main ** 2))),
             rod_force=float(np.max(square * (s[:, None] ** _POWERS @ t.rod_force))),
-            drive_torque=float(np.max(square * (s[:, None] ** _POWERS @ t.drive_torque)))))
+            drive_torque=float(np.max(square * (s[:, None] ** _POWERS @ t.drive_torque))),
+            irregularity=delta[at].reshape(shape), multiplier=multiplier[at].reshape(shape)))
     return figures
 
 

@@ -32,6 +32,8 @@ class Bounds(Section):
     actuator_travel: quantity(1e-6, 1.0, 'm') | None = None
     rod_force_limit: quantity(1.0, 1e8, 'N') | None = None
     drive_torque_limit: quantity(1.0, 1e7, 'N m') | None = None
+    irregularity_limit: quantity(0.0, 2.0, description='crankshaft (w_max - w_min) / w_mean, '
+                                 'dimensionless', low_open=True) | None = None
 
 
 class DesignSection(Section):
