@@ -63,11 +63,14 @@ def main_job(ros_args, out_dir, scenario=None, table_path=None, baseline=True, p
     else:
         build = False
     scenario = graph.BUILTIN_SCENARIO if scenario is None else scenario
-    analysis = ()
+    analysis, limits = (), []
     if project is not None:  # the project's powertrain, its main order tracked
         scenario = {**scenario, 'project': project.source}
         order = project.engine().main_order
         analysis = (Parameter('orders', value=[order, 2 * order]),)
+        if project.design() is not None:  # the controller commands the mechanism's travel
+            limits = [Parameter('limits.eccentricity_max',
+                                value=project.design().eccentricity_max)]
         if table_path is None and project.table_path() is not None:
             table_path, build = project.table_path(), False
     with graph_domain():
@@ -81,7 +84,7 @@ def main_job(ros_args, out_dir, scenario=None, table_path=None, baseline=True, p
                                     engine=engine), table_path)
         lookup = Lookup.from_file(table_path)
         code, summary, off = runs(ros_args, scenario, table_path, baseline, progress, config,
-                                  analysis)
+                                  analysis, limits)
     if off is None:
         return code, summary
     summary['baseline'] = {k: off[k] for k in ('control_mode', 'track_time_s', 'speed_rpm',
@@ -96,11 +99,11 @@ def main_job(ros_args, out_dir, scenario=None, table_path=None, baseline=True, p
     return 0, summary
 
 
-def runs(ros_args, scenario, table_path, baseline, progress, config, analysis=()):
+def runs(ros_args, scenario, table_path, baseline, progress, config, analysis=(), limits=()):
     """The controlled run and (with ``baseline``, unless the first was stopped) the run with
     e = 0: (exit code, summary, the baseline's summary or None)."""
     lookup_mode = [Parameter('mode', value='lookup'),
-                   Parameter('table_file', value=str(table_path))]
+                   Parameter('table_file', value=str(table_path)), *limits]
     code, summary = graph.run(ros_args, scenario, lookup_mode, progress,
                               'kdf run (KDF scheduled)', analysis)
     if summary is not None:
