@@ -21,7 +21,8 @@ from harness import KDF
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 JOINT_STATE = 'sensor_msgs/msg/JointState'
-FILES = {'orders.csv', 'orders.json', 'map.png', 'campbell.png', 'cuts.png'}
+FILES = {'orders.csv', 'orders.json', 'map.png', 'campbell.png', 'cuts.png', 'order_map.npz',
+         'order_map.json'}
 
 
 def joint_state(sec, nanosec, names, position, velocity, effort):
@@ -594,19 +595,20 @@ def every_reader(bag, out, field='velocity', from_speed=False):
     from kdf_analysis.app.main import build_parser
     from kdf_analysis.bags.reader import bag_topics, raw_messages, read_joint_signal
     from kdf_analysis.bags.recover import recover
-    from kdf_analysis.orders.tracker import track
+    from kdf_analysis.orders.tracker import track_arrays
     from kdf_sim.common.outputs import dumps
     from kdf_sim.common.validation import InputError
     args = build_parser().parse_args(['orders', str(bag), '--field', field]
                                      + ['--angle-from-speed'] * from_speed)
+    window, hop = args.window_angle, args.hop_angle
     try:
         t, a, x = read_joint_signal(bag, args.topic, args.joint, field, None, None, from_speed)
-        command.check_work(t, a, x, args.window_angle, args.hop_angle, 25, 2)
-        estimates = track(t, a, x, [1.5, 3.0], args.window_angle, args.hop_angle)
-        if estimates:
-            strict_json(dumps(command.tracks(args, len(t), estimates, [1.5, 3.0])))
+        command.check_work(t, a, x, window, hop, 25, 2)
+        arrays = track_arrays(t, a, x, [1.5, 3.0], window, hop)
+        if arrays['time'].size:
+            strict_json(dumps(command.tracks(args, len(t), arrays, [1.5, 3.0], window, hop)))
         else:
-            assert command.no_windows(args, t, a, x)
+            assert command.no_windows(args, t, a, x, window)
     except InputError:
         pass
     for read in (lambda: bag_topics(bag), lambda: list(raw_messages(bag, {'/joint_states'})),

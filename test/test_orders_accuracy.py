@@ -77,3 +77,45 @@ def test_the_cases_are_what_they_say():
     peak_speed = np.gradient(peak.angle, peak.time) * 60 / (2 * math.pi)
     at = np.interp(theta[np.argmax(third)], peak.angle, peak_speed)
     assert at == pytest.approx(1100, rel=0.01) and third.max() == pytest.approx(0.7, rel=0.01)
+
+
+@pytest.fixture(scope='module')
+def vold_kalman_results():
+    from kdf_analysis.orders import accuracy_vk
+    return {r['case']: r for r in accuracy_vk.run_vold_kalman()}
+
+
+def test_vold_kalman_is_within_4_sigma_plus_its_bias_budget(vold_kalman_results):
+    # sigma: envelope_noise_sd of the bandwidth; the budget: the ideal filter's response to
+    # the truth (by FFT of its closed form), not the filter's own output.
+    assert set(vold_kalman_results) == set(STEADY) | {'amplitude_step', 'resonance'}
+    for name, result in vold_kalman_results.items():
+        assert result['windows'] > 5000, name
+        for order in result['orders']:
+            assert order['amplitude_excess_sigmas'] <= accuracy.SIGMAS, (name, order)
+            assert order['phase_excess_sigmas'] <= accuracy.SIGMAS, (name, order)
+
+
+def test_vold_kalman_budget_is_what_the_step_and_the_resonance_do(vold_kalman_results):
+    # Where the truth changes the error is the filter's smoothing: the budget is not vacuous.
+    for name, j in (('amplitude_step', 0), ('resonance', 1)):
+        order = vold_kalman_results[name]['orders'][j]
+        assert order['bias_budget_max'] > 5 * order['sigma_median'], name
+        assert 0.7 < order['amplitude_error_max'] / order['bias_budget_max'] < 1.2, (name, order)
+
+
+def test_vold_kalman_steady_scatter_is_the_predicted_one(vold_kalman_results):
+    # The scatter of each quadrature of the envelope error against envelope_noise_sd: each
+    # within 4 standard errors of its estimate (from the independent values the bandwidth
+    # leaves), and all of them pooled within 4 of theirs.
+    pooled, count = 0.0, 0.0
+    for name in STEADY:
+        result = vold_kalman_results[name]
+        independent = 2 * result['windows'] / result['samples_per_sd']  # both quadratures
+        for order in result['orders']:
+            assert order['bias_budget_max'] < 0.8 * order['sigma_median'], (name, order)
+            ratio = order['scatter_over_sigma']
+            assert abs(ratio - 1) < 4 / math.sqrt(2 * independent), (name, order)
+            pooled += independent * ratio ** 2
+            count += independent
+    assert math.sqrt(pooled / count) == pytest.approx(1.0, abs=4 / math.sqrt(2 * count))

@@ -12,12 +12,6 @@ def signal(angle):
             + 0.3 * np.cos(2.0 * angle))
 
 
-def interpolation_bias(amplitude, order, speed, dt):
-    """Amplitude lost by taking the signal as linear between samples: the transfer
-    function of linear interpolation, 1 - (pi f dt)^2 / 3 to leading order."""
-    return amplitude * (math.pi * order * speed / (2 * math.pi) * dt) ** 2 / 3
-
-
 def test_stationary_orders_are_exact_and_neighbours_do_not_leak():
     dt, speed = 1e-4, 2000 * 2 * math.pi / 60
     t = np.arange(0.0, 2.0, dt)
@@ -25,10 +19,9 @@ def test_stationary_orders_are_exact_and_neighbours_do_not_leak():
     estimates = OrderTracker([1.5, 3.0, 2.5]).feed(t, angle, signal(angle))
     assert len(estimates) >= 10
     for e in estimates:
-        expected = np.array([2.0 - interpolation_bias(2.0, 1.5, speed, dt),
-                             0.7 - interpolation_bias(0.7, 3.0, speed, dt), 0.0])
-        assert e.amplitudes == pytest.approx(expected, abs=1e-6)
-        assert e.phases[:2] == pytest.approx([0.4, -2.0], abs=1e-6)
+        # The loss of linear interpolation (0.02 % for the 3rd order here) is corrected.
+        assert e.amplitudes == pytest.approx([2.0, 0.7, 0.0], abs=1e-12)
+        assert e.phases[:2] == pytest.approx([0.4, -2.0], abs=1e-12)
         assert e.speed == pytest.approx(2000 * 2 * math.pi / 60, rel=1e-9)
         assert e.window_angle == pytest.approx(4 * math.pi)
 

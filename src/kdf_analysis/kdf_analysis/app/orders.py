@@ -2,13 +2,19 @@
 sensor_msgs/JointState)."""
 import csv
 import math
+from pathlib import Path
 
 from kdf_sim.common.progress import Progress
-from kdf_sim.common.units import CYCLE, REVOLUTION, RPM
+from kdf_sim.common.units import REVOLUTION, RPM
 from kdf_sim.common.validation import InputError, in_range, shown
 
 UNITS = {'position': 'rad', 'velocity': 'rad/s', 'effort': 'N m'}
-FILES = ('orders.csv', 'orders.json', 'map.png', 'campbell.png', 'cuts.png')
+DEFAULT_WINDOW = 'rectangular'  # and DEFAULT_REVS: from the run-up accuracy (README)
+DEFAULT_REVS = 2.0
+FILES = ('orders.csv', 'orders.json', 'map.png', 'campbell.png', 'cuts.png', 'order_map.npz',
+         'order_map.json')
+WINDOWS = ('rectangular', 'hann', 'flattop')
+REVS_RANGE = (0.02, 159.0)  # of --window-revs: the --window-angle range in revolutions
 MAX_ORDERS = 100           # values of --orders
 WINDOW_RANGE = (0.1, 1000.0)  # rad, of --window-angle and --hop-angle (as the analysis node's)
 MAX_WORK = 4e9             # samples x windows over each x orders: some minutes of tracking
@@ -23,7 +29,9 @@ def add_parser(commands):
         description='Tracks orders of one joint signal of a JointState topic in a rosbag2 (MCAP '
                     'or sqlite3): the shaft angle is that joint\'s position (or --angle-joint), '
                     'unwrapped and counted from the cycle start. Writes orders.csv, orders.json, '
-                    'map.png and cuts.png into --out.')
+                    'map.png, campbell.png, cuts.png and the map as arrays (order_map.npz, '
+                    'order_map.json) into --out; with --method vold-kalman also the order '
+                    'waveforms (order_waveforms.npz, order_waveforms.csv).')
     parser.add_argument('bag', metavar='BAG', help='the bag folder (or file)')
     parser.add_argument('--topic', default='/joint_states',
                         help='JointState topic (default /joint_states)')
@@ -38,12 +46,27 @@ def add_parser(commands):
                              'without angles; phases then refer to the first sample)')
     parser.add_argument('--orders', nargs='+', type=float, default=[1.5, 3.0],
                         help=f'orders, each in (0, 1000], at most {MAX_ORDERS} (default 1.5 3)')
-    parser.add_argument('--window-angle', type=float, default=CYCLE,
-                        help='window in shaft angle (rad, 0.1 to 1000; default 4 pi, one '
-                             'four-stroke cycle)')
+    parser.add_argument('--method', choices=('tracked', 'vold-kalman'), default='tracked',
+                        help='tracked: angle-domain windows (default); vold-kalman: the '
+                             'Vold-Kalman order filter for --orders (the map stays tracked)')
+    parser.add_argument('--bandwidth', type=float, default=1.0,
+                        help='vold-kalman: -3 dB bandwidth of the envelopes (Hz, 0.01 to 1000; '
+                             'default 1)')
+    parser.add_argument('--remove', nargs='+', type=float, default=[],
+                        help='vold-kalman: write the signal with these of --orders removed')
+    parser.add_argument('--window', choices=WINDOWS, default=DEFAULT_WINDOW,
+                        help=f'window shape (default {DEFAULT_WINDOW})')
+    parser.add_argument('--window-revs', type=float,
+                        help=f'window in revolutions ({REVS_RANGE[0]:g} to {REVS_RANGE[1]:g}; '
+                             'instead of --window-angle)')
+    parser.add_argument('--window-angle', type=float, default=DEFAULT_REVS * REVOLUTION,
+                        help=f'window in shaft angle (rad, 0.1 to 1000; default '
+                             f'{DEFAULT_REVS * REVOLUTION:.4g}, {DEFAULT_REVS:g} revolutions)')
     parser.add_argument('--hop-angle', type=float, default=REVOLUTION,
                         help='shaft angle between windows (rad, 0.1 to --window-angle; '
                              'default 2 pi)')
+    parser.add_argument('--cut', nargs='+', type=float, default=[],
+                        help='further orders to cut out (cuts.png, order_map.*), any in (0, 1000]')
     parser.add_argument('--map-max-order', type=float, default=12.0,
                         help='highest order of the map (0.5 to 200; default 12)')
     parser.add_argument('--out', default='kdf-orders',
@@ -58,7 +81,8 @@ def main(args, ros):
     import numpy as np
 
     from kdf_analysis.bags.reader import read_joint_signal
-    from kdf_analysis.orders.tracker import track
+    from kdf_analysis.orders.maps import write_order_map
+    from kdf_analysis.orders.tracker import track_arrays
     from kdf_sim.common.outputs import dumps, output_folder, write_file
     window, hop = check_options(args)
     if not args.out:
@@ -69,19 +93,24 @@ def main(args, ros):
                                 reading.update, args.angle_from_speed)
     reading.close()
     map_orders = np.arange(0.5, args.map_max_order + 0.25, 0.5)
-    tracked = sorted(set(float(k) for k in args.orders) | set(map_orders.tolist()))
-    check_work(t, a, x, window, hop, len(tracked), len(args.orders))
+    cuts = sorted(set(float(k) for k in args.orders) | set(float(k) for k in args.cut))
+    tracked = sorted(set(cuts) | set(map_orders.tolist()))
+    check_work(t, a, x, window, hop, len(tracked), len(cuts))
     bar = Progress('kdf orders: tracking', len(t), 'samples', enabled=not args.no_progress)
-    estimates = track(t, a, x, tracked, window, hop, progress=bar.update)
+    arrays = track_arrays(t, a, x, tracked, window, hop, args.window, progress=bar.update)
     bar.close()
-    if not estimates:
-        raise InputError('BAG', no_windows(args, t, a, x))
-    result = tracks(args, len(t), estimates, tracked)
+    if not arrays['time'].size:
+        raise InputError('BAG', no_windows(args, t, a, x, window))
+    result = tracks(args, len(t), arrays, tracked, window, hop)
     result['skipped_samples'] = int(len(t) - np.count_nonzero(usable(t, a, x)))
+    files = [out / name for name in FILES]
+    if args.method == 'vold-kalman':
+        files += vold_kalman_files(args, t, a, x, arrays, result, out)
     write_file(out / 'orders.csv', lambda stream: write_rows(result['orders'], stream))
     write_file(out / 'orders.json', lambda stream: stream.write(dumps(result)))
-    plot(args, estimates, tracked, map_orders, result['orders'], out)
-    result['files'] = [str(out / name) for name in FILES]
+    write_order_map(out, arrays, tracked, map_orders, cuts, UNITS[args.field])
+    plot(args, arrays, tracked, map_orders, cuts, out)
+    result['files'] = [str(f) for f in files]
     if args.json:
         print(dumps(result))
     else:
@@ -98,16 +127,58 @@ def main(args, ros):
     return 0
 
 
+def vold_kalman_files(args, t, a, x, arrays, result, out):
+    """--method vold-kalman: the order waveforms of --orders written into ``out``; their
+    envelopes at the windows' times go into ``result``. Returns the files."""
+    import numpy as np
+
+    from kdf_analysis.orders.tracker import stretches
+    from kdf_analysis.orders.vold_kalman import vold_kalman, write_vold_kalman
+    t, a, x = max(stretches(t, a, x, math.inf), key=lambda part: part[0].size)
+    bar = Progress('kdf orders: Vold-Kalman', len(t), 'samples', enabled=not args.no_progress)
+    filtered = vold_kalman(t, a, x, args.orders, args.bandwidth, bar.update)
+    bar.close()
+    times = np.asarray(arrays['time'])
+    envelopes = [np.interp(times, filtered.time, e.real) + 1j * np.interp(times, filtered.time,
+                                                                          e.imag)
+                 for e in filtered.envelopes]
+    result['vold_kalman'] = {
+        'bandwidth_hz': args.bandwidth, 'removed_orders': list(args.remove),
+        'orders': [{'order': float(k), 'time_s': times.tolist(),
+                    'amplitude': np.abs(e).tolist(), 'phase_rad': np.angle(e).tolist()}
+                   for k, e in zip(filtered.orders, envelopes, strict=True)]}
+    return [Path(f) for f in write_vold_kalman(filtered, out, args.remove)]
+
+
 def check_options(args):
-    """The orders, map, window and hop of the command line, checked before the bag is read:
-    (window, hop) in rad."""
-    if len(args.orders) > MAX_ORDERS:
-        raise InputError('--orders', f'at most {MAX_ORDERS} orders, got {len(args.orders)}')
-    for i, k in enumerate(args.orders):
-        in_range(f'--orders[{i}]', k, 0.0, 1000.0, low_open=True)
+    """The orders, map, window, hop and method options of the command line, checked before the
+    bag is read: (window, hop) in rad."""
+    import numpy as np
+
+    from kdf_analysis.orders.batch import make_plan
+    for name, values in (('--orders', args.orders), ('--cut', args.cut),
+                         ('--remove', args.remove)):
+        if len(values) > MAX_ORDERS:
+            raise InputError(name, f'at most {MAX_ORDERS} orders, got {len(values)}')
+        for i, k in enumerate(values):
+            in_range(f'{name}[{i}]', k, 0.0, 1000.0, low_open=True)
+    if args.remove and args.method != 'vold-kalman':
+        raise InputError('--remove', 'needs --method vold-kalman')
+    for i, k in enumerate(args.remove):
+        if float(k) not in [float(o) for o in args.orders]:
+            raise InputError(f'--remove[{i}]', f'{k:g} is not one of --orders')
+    in_range('--bandwidth', args.bandwidth, 0.01, 1000.0, 'Hz')
     in_range('--map-max-order', args.map_max_order, 0.5, 200.0)
-    window = in_range('--window-angle', args.window_angle, *WINDOW_RANGE, 'rad')
+    if args.window_revs is not None:
+        window = in_range('--window-revs', args.window_revs, *REVS_RANGE) * REVOLUTION
+    else:
+        window = in_range('--window-angle', args.window_angle, *WINDOW_RANGE, 'rad')
     hop = in_range('--hop-angle', args.hop_angle, WINDOW_RANGE[0], window, 'rad')
+    try:
+        make_plan(np.asarray(sorted(set(args.orders) | set(args.cut) | {0.5}), dtype=float),
+                  args.window, window, hop)
+    except InputError as error:
+        raise InputError('--window', error.message) from None
     return window, hop
 
 
@@ -142,7 +213,7 @@ def check_work(t, a, x, window, hop, tracked, cuts):
                                         '--orders or a part of the record')
 
 
-def no_windows(args, t, a, x):
+def no_windows(args, t, a, x, window):
     """Why a record gave no estimate (the tracker needs a window and a hop of shaft angle
     turned forward, the stamps increasing, without a gap of more than a window)."""
     import numpy as np
@@ -159,11 +230,11 @@ def no_windows(args, t, a, x):
         return (f'the shaft angle ({angle}) does not advance: {a[0]:.6g} rad at the first '
                 f'sample, {a[-1]:.6g} rad at the last; kdf orders tracks a shaft turning '
                 'forward')
-    need = (args.window_angle + args.hop_angle) / REVOLUTION
+    need = (window + args.hop_angle) / REVOLUTION
     steps, da = np.diff(t), np.diff(a)
-    restarts = int(np.count_nonzero((steps <= 0) | (da < 0) | (da > args.window_angle)))
+    restarts = int(np.count_nonzero((steps <= 0) | (da < 0) | (da > window)))
     if restarts:
-        breaks = np.flatnonzero((steps <= 0) | (da < 0) | (da > args.window_angle))
+        breaks = np.flatnonzero((steps <= 0) | (da < 0) | (da > window))
         starts, ends = np.r_[0, breaks + 1], np.r_[breaks, len(a) - 1]
         longest = float(np.max(a[ends] - a[starts])) / REVOLUTION
         return (f'the tracking restarts {restarts} times (a stamp not after the one before, '
@@ -171,7 +242,7 @@ def no_windows(args, t, a, x):
                 f'stretch without a restart covers {longest:.2f} revolutions, less than a '
                 f'window and a hop ({need:.2f})')
     return (f'the record covers {(a[-1] - a[0]) / REVOLUTION:.2f} revolutions, less than one '
-            f'window of {args.window_angle / REVOLUTION:.2f} and a hop '
+            f'window of {window / REVOLUTION:.2f} and a hop '
             f'({need:.2f} revolutions)')
 
 
@@ -184,25 +255,25 @@ def span(values):
     return f'{min(finite):.4g} .. {max(finite):.4g}'
 
 
-def tracks(args, samples, estimates, tracked):
+def tracks(args, samples, arrays, tracked, window, hop):
     """The result of ``kdf orders``: what was tracked, and per order of ``--orders`` its time
     (s), speed (rpm), amplitude, phase (rad) and amplitude uncertainty by window."""
-    speed_rpm = [e.speed / RPM for e in estimates]
-    times = [e.time for e in estimates]
+    speed_rpm = (arrays['speed'] / RPM).tolist()
+    times = arrays['time'].tolist()
 
     def cut(order):
         j = tracked.index(float(order))
         return {'order': float(order), 'time_s': times, 'speed_rpm': speed_rpm,
-                'amplitude': [float(e.amplitudes[j]) for e in estimates],
-                'phase_rad': [float(e.phases[j]) for e in estimates],
-                'amplitude_uncertainty': [float(e.amplitude_uncertainties[j]) for e in estimates]}
+                'amplitude': arrays['amplitudes'][:, j].tolist(),
+                'phase_rad': arrays['phases'][:, j].tolist(),
+                'amplitude_uncertainty': arrays['amplitude_uncertainties'][:, j].tolist()}
     return {
         'bag': str(args.bag), 'topic': args.topic, 'joint': args.joint, 'field': args.field,
         'angle_joint': args.angle_joint or args.joint, 'angle_from_speed': args.angle_from_speed,
-        'samples': int(samples), 'windows': len(estimates),
-        'window_angle': args.window_angle, 'hop_angle': args.hop_angle,
+        'samples': int(samples), 'windows': len(times), 'method': args.method,
+        'window': args.window, 'window_angle': window, 'hop_angle': hop,
         'orders': [cut(k) for k in args.orders],
-        'overall_level': [e.overall_level for e in estimates],
+        'overall_level': arrays['overall_level'].tolist(),
     }
 
 
@@ -223,28 +294,24 @@ def write_rows(cuts, stream):
             writer.writerow([cut['order'], *('' if not math.isfinite(v) else v for v in row)])
 
 
-def plot(args, estimates, tracked, map_orders, cuts, out):
+def plot(args, arrays, tracked, map_orders, cuts, out):
     """map.png and campbell.png of the orders up to ``--map-max-order``; cuts.png of
-    ``--orders``. At most PLOTTED_WINDOWS windows (evenly spread), values that are not
-    finite left out."""
+    ``--orders`` and ``--cut``. At most PLOTTED_WINDOWS windows (evenly spread), values that
+    are not finite left out."""
     import numpy as np
 
     from kdf_analysis.plots import campbell_plot, order_cuts_plot, order_map_plot
-    plotted = np.unique(np.linspace(0, len(estimates) - 1,
-                                    min(len(estimates), PLOTTED_WINDOWS)).round().astype(int))
-    speed_rpm = np.array(cuts[0]['speed_rpm'])[plotted]
+    count = arrays['time'].size
+    plotted = np.unique(np.linspace(0, count - 1, min(count, PLOTTED_WINDOWS)).round().astype(int))
+    speed_rpm = arrays['speed'][plotted] / RPM
+    amplitudes = arrays['amplitudes'][plotted]
+    amplitudes = np.where(np.isfinite(amplitudes), amplitudes, np.nan)
     columns = [tracked.index(k) for k in map_orders.tolist()]
-    amplitudes = np.array([[estimates[i].amplitudes[j] for j in columns] for i in plotted])
-    amplitudes[~np.isfinite(amplitudes)] = np.nan
-    picked = [{'order': cut['order'], 'speed_rpm': speed_rpm,
-               'amplitude': [_plotted(cut['amplitude'][i]) for i in plotted]} for cut in cuts]
+    picked = [{'order': k, 'speed_rpm': speed_rpm,
+               'amplitude': amplitudes[:, tracked.index(k)]} for k in cuts]
     title = shown(f'{args.topic} {args.joint} {args.field}', 120, quote=False)
     unit = UNITS[args.field]
-    order_map_plot(speed_rpm, map_orders, amplitudes, title, unit, out / 'map.png')
-    campbell_plot(speed_rpm, map_orders, amplitudes, title, unit, out / 'campbell.png',
-                  line_orders=[float(k) for k in args.orders])
+    order_map_plot(speed_rpm, map_orders, amplitudes[:, columns], title, unit, out / 'map.png')
+    campbell_plot(speed_rpm, map_orders, amplitudes[:, columns], title, unit,
+                  out / 'campbell.png', line_orders=[float(k) for k in args.orders])
     order_cuts_plot(picked, title, unit, out / 'cuts.png')
-
-
-def _plotted(value):
-    return value if math.isfinite(value) else math.nan

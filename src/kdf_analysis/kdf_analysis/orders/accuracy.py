@@ -15,8 +15,10 @@ sum of
 - window: the bias of the ideal continuous window (the same edges and trend removal) on
   the noise-free truth, by dense quadrature: the averaging over its width of an order that
   changes (a step, a resonance) and the leakage of changing neighbours;
-- interpolation: ``|c| (k w dt)^2 / 12``, what a signal taken as linear between samples
-  ``w dt`` rad apart loses (``w`` the highest speed in the window);
+- interpolation: the tracker corrects what a signal taken as linear between samples loses
+  (``(k w dt)^2 / 12``, ``w dt`` rad apart) exactly for a tone; what is left is the image of
+  the tone through uneven steps, about ``3 d (k w dt)^2 / 12`` for a relative change ``d`` of
+  the steps over the window (a run-up);
 - encoder: ``|c| k^2 e^2 / 2``, what angle errors of rms ``e`` take from an order; they
   also count as noise, ``s^2 + e^2 sum_m m^2 |c_m|^2 / 2``.
 """
@@ -29,6 +31,13 @@ import numpy as np
 from scipy.integrate import simpson
 
 from kdf_analysis.orders.tracker import OrderEstimate, track
+from kdf_analysis.orders.windows import (
+    WINDOWS,
+    main_lobe,
+    noise_bandwidth,
+    window_terms,
+    window_weight,
+)
 from kdf_sim.common.units import CYCLE, RPM
 
 WINDOW = CYCLE  # one four-stroke cycle: the tracker's default, half orders resolved
@@ -153,11 +162,12 @@ def encoder(rng: np.random.Generator) -> Record:
     return record
 
 
-def resonance(rng: np.random.Generator) -> Record:
-    """600 -> 4000 rpm in 20 s; the 3rd order excites a mode at 55 Hz (1100 rpm), damping
-    ratio 0.05: amplitude and phase of a single-degree-of-freedom response."""
-    t, angle, speed = _speed_profile(600, 4000, 20.0)
-    natural, damping = 2 * math.pi * 55.0, 0.05
+def resonance(rng: np.random.Generator, damping: float = 0.05, duration: float = 20.0) -> Record:
+    """600 -> 4000 rpm in ``duration`` s; the 3rd order excites a mode at 55 Hz (1100 rpm) of
+    ``damping`` ratio: amplitude and phase of a single-degree-of-freedom response (peak
+    0.07 / (2 damping))."""
+    t, angle, speed = _speed_profile(600, 4000, duration)
+    natural = 2 * math.pi * 55.0
     static = 0.07 * np.exp(-2.0j)
 
     def truth(theta):
@@ -166,8 +176,9 @@ def resonance(rng: np.random.Generator) -> Record:
         return np.vstack([np.full(theta.size, 2.0 * np.exp(0.4j)),
                           static / (1 - r ** 2 + 2j * damping * r)])
     return _record('resonance',
-                   '600 -> 4000 rpm in 20 s, order 3 through a 55 Hz mode (damping 0.05, '
-                   'peak 0.7), order 1.5 of 2, noise 0.05', [1.5, 3.0], truth, t, angle, 0.05, rng)
+                   f'600 -> 4000 rpm in {duration:g} s, order 3 through a 55 Hz mode (damping '
+                   f'{damping:g}, peak {0.07 / (2 * damping):.2g}), order 1.5 of 2, noise 0.05',
+                   [1.5, 3.0], truth, t, angle, 0.05, rng)
 
 
 CASES = (stationary_noise, lambda rng: run_up(rng, 20.0), lambda rng: run_up(rng, 2.0),
@@ -178,10 +189,13 @@ CASES = (stationary_noise, lambda rng: run_up(rng, 20.0), lambda rng: run_up(rng
 Row = tuple[OrderEstimate, np.ndarray, np.ndarray, float, np.ndarray]
 
 
-def ideal_window(record: Record, centre: float, width: float, hop: float) -> np.ndarray:
-    """Complex amplitudes of the ideal continuous window on the noise-free truth, with the
-    tracker's trend removal (from the means of this window and the one a hop before)."""
+def ideal_window(record: Record, centre: float, width: float, hop: float,
+                 shape: str = 'rectangular') -> np.ndarray:
+    """Complex amplitudes of the ideal continuous window of ``shape`` on the noise-free truth,
+    with the tracker's trend removal (from the means of this window and the one a hop
+    before)."""
     orders = np.asarray(record.orders)
+    gain = window_terms(shape)[0]
 
     def integral(start, weight):
         # Simpson on each piece between the truth's jumps, the truth taken from inside the
@@ -196,15 +210,19 @@ def ideal_window(record: Record, centre: float, width: float, hop: float) -> np.
     start = centre - 0.5 * width
     trend = (integral(start, lambda theta, x: x)
              - integral(start - hop, lambda theta, x: x)) / width / hop
-    return 2.0 / width * integral(start, lambda theta, x: (x - trend * (theta - centre))[None, :]
-                                  * np.exp(-1j * orders[:, None] * theta[None, :]))
+    mean = integral(start, lambda theta, x: x) / width
+    return 2.0 / (gain * width) * integral(
+        start, lambda theta, x: ((x - mean - trend * (theta - centre))
+                                 * window_weight(shape, (theta - start) / width))[None, :]
+        * np.exp(-1j * orders[:, None] * theta[None, :]))
 
 
-def evaluate(record: Record, window: float = WINDOW, hop: float = HOP) -> dict:
+def evaluate(record: Record, window: float = WINDOW, hop: float = HOP,
+             shape: str = 'rectangular') -> dict:
     """Every estimate of the record against the truth: errors, tolerances, and (for steps)
     latency. Returns a summary dict per case and per order."""
     estimates = track(record.time, record.angle, record.value, record.orders, window, hop,
-                      chunk=997)
+                      window=shape)
     orders = np.asarray(record.orders)
     speed = np.gradient(record.angle, record.time)
     rows = []
@@ -214,10 +232,11 @@ def evaluate(record: Record, window: float = WINDOW, hop: float = HOP) -> dict:
                                       [e.angle - 0.5 * window, e.angle + 0.5 * window])
         noise2 = (record.noise_sd ** 2
                   + record.angle_error_sd ** 2 * np.sum(orders ** 2 * np.abs(true) ** 2) / 2)
-        sigma = math.sqrt(2.0 * noise2 / (last - first))
+        sigma = math.sqrt(2.0 * noise2 / (last - first) * noise_bandwidth(shape))
         fastest = float(np.max(speed[first:last + 1]))
-        bias = (np.abs(ideal_window(record, e.angle, window, hop) - true)
-                + np.abs(true) * (orders * fastest / SAMPLE_RATE) ** 2 / 12
+        change = 1.0 - float(np.min(speed[first:last + 1])) / fastest
+        bias = (np.abs(ideal_window(record, e.angle, window, hop, shape) - true)
+                + np.abs(true) * 3 * change * (orders * fastest / SAMPLE_RATE) ** 2 / 12
                 + np.abs(true) * orders ** 2 * record.angle_error_sd ** 2 / 2)
         estimate = e.amplitudes * np.exp(1j * e.phases)
         rows.append((e, true, estimate, sigma, bias))
@@ -284,11 +303,17 @@ def step_latency(record: Record, rows: list[Row], window: float) -> dict:
             'window_half_width_s': 0.5 * window / speed}
 
 
-def run(seed: int = 1, progress: Callable[[int, int], None] | None = None) -> list[dict]:
-    """Every case, each from its own seeded generator."""
+def run(seed: int = 1, progress: Callable[[int, int], None] | None = None,
+        shape: str = 'rectangular') -> list[dict]:
+    """Every case, each from its own seeded generator, with a window of ``shape`` over twice
+    its main lobe in revolutions (rectangular 2, Hann 4, flat top 10: half orders resolved)
+    every revolution."""
+    if shape not in WINDOWS:
+        window_terms(shape)  # the InputError naming the shapes
+    width = 2 * main_lobe(shape) * 2 * math.pi
     results = []
     for i, case in enumerate(CASES):
-        results.append(evaluate(case(np.random.default_rng(seed + i))))
+        results.append(evaluate(case(np.random.default_rng(seed + i)), width, HOP, shape))
         if progress:
             progress(i + 1, len(CASES))
     return results
@@ -300,7 +325,7 @@ def format_results(results: list[dict]) -> str:
     the bound; for the step, the latency."""
     lines = [f'{"case":17} {"order":>5} {"windows":>7} {"sigma":>9} {"amp err max":>11} '
              f'{"bias max":>9} {"excess":>6} {"phase err max":>13} {"excess":>6} {"scatter":>7}',
-             f'{"":17} {"":>5} {"":>7} {"(CRB)":>9} {"":>11} {"":>9} {"(sig)":>6} {"":>13} '
+             f'{"":17} {"":>5} {"":>7} {"(bound)":>9} {"":>11} {"":>9} {"(sig)":>6} {"":>13} '
              f'{"(sig)":>6} {"(sig)":>7}']
     for result in results:
         for o in result['orders']:
