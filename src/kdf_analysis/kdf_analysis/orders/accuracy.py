@@ -248,33 +248,42 @@ def evaluate(record: Record, window: float = WINDOW, hop: float = HOP,
         sigma = np.array([r[3] for r in rows])
         bias = np.array([r[4][j] for r in rows])
         reported = np.array([r[0].amplitude_uncertainties[j] for r in rows])
-        amplitude_error = np.abs(estimate) - np.abs(true)
-        # A phase is judged where the order stands clear of its tolerance.
-        clear = np.abs(true) > 3.0 * (SIGMAS * sigma + bias)
-        phase_error = np.angle(estimate * np.conj(true))
-        summary['orders'].append({
-            'order': float(k),
-            'amplitude_error_max': float(np.max(np.abs(amplitude_error))),
-            'amplitude_error_rms': float(np.sqrt(np.mean(amplitude_error ** 2))),
-            'amplitude_error_max_sigmas': float(np.max(np.abs(amplitude_error) / sigma)),
-            'phase_error_max_rad':
-                float(np.max(np.abs(phase_error[clear]))) if clear.any() else None,
-            'phase_windows': int(clear.sum()),
-            'sigma_median': float(np.median(sigma)),
-            'bias_budget_max': float(np.max(bias)),
-            # The error beyond the bias budget, in sigmas: at most SIGMAS.
-            'amplitude_excess_sigmas': float(np.max((np.abs(amplitude_error) - bias) / sigma)),
-            'phase_excess_sigmas':
-                float(np.max((np.abs(phase_error[clear]) * np.abs(true[clear]) - bias[clear])
-                             / sigma[clear])) if clear.any() else None,
-            # Efficiency: the scatter of the amplitude about the truth and the uncertainty the
-            # tracker reports, both against the bound (meaningful where the bias is small).
-            'scatter_over_sigma': float(np.std(amplitude_error) / np.median(sigma)),
-            'reported_over_sigma': float(np.median(reported / sigma)),
-        })
+        entry, amplitude_error = order_errors(k, true, estimate, sigma, bias)
+        # Efficiency: the scatter of the amplitude about the truth and the uncertainty the
+        # tracker reports, both against the bound (meaningful where the bias is small).
+        entry['scatter_over_sigma'] = float(np.std(amplitude_error) / np.median(sigma))
+        entry['reported_over_sigma'] = float(np.median(reported / sigma))
+        summary['orders'].append(entry)
     if record.steps:
         summary['latency'] = step_latency(record, rows, window)
     return summary
+
+
+def order_errors(order: float, true: np.ndarray, estimate: np.ndarray, sigma: np.ndarray,
+                 bias: np.ndarray) -> tuple[dict, np.ndarray]:
+    """The judged errors of one order's estimates (complex, against the complex ``true``)
+    with their bound ``sigma`` and bias budget ``bias``: the summary's keys for the order,
+    and the amplitude errors. A phase is judged where the order stands clear of its
+    tolerance."""
+    amplitude_error = np.abs(estimate) - np.abs(true)
+    clear = np.abs(true) > 3.0 * (SIGMAS * sigma + bias)
+    phase_error = np.angle(estimate * np.conj(true))
+    return {
+        'order': float(order),
+        'amplitude_error_max': float(np.max(np.abs(amplitude_error))),
+        'amplitude_error_rms': float(np.sqrt(np.mean(amplitude_error ** 2))),
+        'amplitude_error_max_sigmas': float(np.max(np.abs(amplitude_error) / sigma)),
+        'phase_error_max_rad':
+            float(np.max(np.abs(phase_error[clear]))) if clear.any() else None,
+        'phase_windows': int(clear.sum()),
+        'sigma_median': float(np.median(sigma)),
+        'bias_budget_max': float(np.max(bias)),
+        # The error beyond the bias budget, in sigmas: at most SIGMAS.
+        'amplitude_excess_sigmas': float(np.max((np.abs(amplitude_error) - bias) / sigma)),
+        'phase_excess_sigmas':
+            float(np.max((np.abs(phase_error[clear]) * np.abs(true[clear]) - bias[clear])
+                         / sigma[clear])) if clear.any() else None,
+    }, amplitude_error
 
 
 def step_latency(record: Record, rows: list[Row], window: float) -> dict:

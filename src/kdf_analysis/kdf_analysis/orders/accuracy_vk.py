@@ -21,7 +21,7 @@ import numpy as np
 from scipy.fft import fft, ifft, next_fast_len
 from scipy.integrate import quad
 
-from kdf_analysis.orders.accuracy import CASES, SAMPLE_RATE, SIGMAS, Record
+from kdf_analysis.orders.accuracy import CASES, SAMPLE_RATE, Record, order_errors
 from kdf_analysis.orders.vold_kalman import vold_kalman
 from kdf_analysis.orders.vold_kalman_response import decay_rate, envelope_noise_sd, response
 
@@ -92,28 +92,13 @@ def evaluate_vold_kalman(record: Record, bandwidth: float = BANDWIDTH) -> dict:
 
 def _order_summary(order, true, estimate, sigma, bias):
     """The keys of ``accuracy.evaluate`` for one order's samples."""
-    amplitude_error = np.abs(estimate) - np.abs(true)
-    phase_error = np.angle(estimate * np.conj(true))
-    clear = np.abs(true) > 3.0 * (SIGMAS * sigma + bias)
+    entry, _ = order_errors(order, true, estimate, sigma, bias)
     # Both quadratures of the error about the truth (amplitude, amplitude times phase).
     rotated = (estimate - true) * np.exp(-1j * np.angle(true))
-    return {
-        'order': float(order),
-        'amplitude_error_max': float(np.max(np.abs(amplitude_error))),
-        'amplitude_error_rms': float(np.sqrt(np.mean(amplitude_error ** 2))),
-        'amplitude_error_max_sigmas': float(np.max(np.abs(amplitude_error) / sigma)),
-        'phase_error_max_rad': float(np.max(np.abs(phase_error[clear]))) if clear.any() else None,
-        'phase_windows': int(clear.sum()),
-        'sigma_median': float(np.median(sigma)),
-        'bias_budget_max': float(np.max(bias)),
-        'amplitude_excess_sigmas': float(np.max((np.abs(amplitude_error) - bias) / sigma)),
-        'phase_excess_sigmas':
-            float(np.max((np.abs(phase_error[clear]) * np.abs(true[clear]) - bias[clear])
-                         / sigma[clear])) if clear.any() else None,
-        'scatter_over_sigma': float(np.sqrt(np.mean(np.abs(rotated) ** 2) / 2)
-                                    / np.median(sigma)),
-        'reported_over_sigma': None,  # the filter reports no uncertainty
-    }
+    entry['scatter_over_sigma'] = float(np.sqrt(np.mean(np.abs(rotated) ** 2) / 2)
+                                        / np.median(sigma))
+    entry['reported_over_sigma'] = None  # the filter reports no uncertainty
+    return entry
 
 
 def run_vold_kalman(seed: int = 1, progress: Callable[[int, int], None] | None = None,
