@@ -13,13 +13,8 @@ files in the package (``kdf_sim/data/projects``; ``kdf project show NAME`` print
 
 Rod lengths of the first two and all oscillating masses are typical values for engines of
 that size (rod ratio about 0.3), not data of a particular engine."""
-from pathlib import Path
-
 from kdf_sim.common.validation import InputError, shown
 from kdf_sim.models.engine import SliderCrankEngine
-
-# The openTorsion data (MIT licence: its LICENSE and README beside it), installed with kdf_sim.
-OPENTORSION_DATA = Path(__file__).resolve().parents[1] / 'data' / 'opentorsion_ice'
 
 
 def builtin_engine(name: str) -> SliderCrankEngine:

@@ -247,18 +247,15 @@ class LoadedProject:
 
 
 def with_field(prefix: str, make: Callable[[], T]) -> T:
-    """``make()``, its InputError's field put under ``prefix`` (where it sits in the file)."""
+    """``make()``, its InputError's field put under ``prefix`` (where it sits in the file)
+    unless the model already names a section of the file."""
     try:
         return make()
     except InputError as error:
-        return _raise(error, prefix)
-
-
-def _raise(error, prefix):
-    head = error.field.split('.')[0].split('[')[0]
-    if head in ('engine', 'pressure', 'design', 'mechanism', 'rig', 'crankshaft', 'kdf'):
-        raise error from None
-    raise error.within('', prefix) from None
+        head = error.field.split('.')[0].split('[')[0]
+        if head in ('engine', 'pressure', 'design', 'mechanism', 'rig', 'crankshaft', 'kdf'):
+            raise
+        raise error.within('', prefix) from None
 
 
 def check(data: object, source: str, folder: Path) -> LoadedProject:
