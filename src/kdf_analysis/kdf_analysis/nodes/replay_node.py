@@ -10,6 +10,7 @@ import math
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
@@ -24,6 +25,9 @@ from kdf_sim.ros.spin import node_main
 from kdf_sim.runtime.start_gate import StartGate
 
 BUDGET = 0.005  # s of wall time per timer turn: the executor stays responsive at any rate
+# s of wall time the end waits for slow subscribers to acknowledge what they have not yet got
+# (a reliable writer holds it; the process ending drops it: a busy 10 kHz subscriber lost 9 %).
+ACK_TIMEOUT = 5.0
 
 PARAMETERS = [
     ParameterSpec('bag', '', 'The rosbag2 to replay', read_only=True),
@@ -131,6 +135,13 @@ class ReplayNode(Node):
             self._start_pass()
         else:
             self.bar.close()
+            unacknowledged = [topic for topic, publisher in self.publishers_.items()
+                              if not publisher.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))]
+            if unacknowledged:
+                self.diagnostics_pub.publish(diagnostic(
+                    self, WARN, 'subscribers did not acknowledge all of '
+                    f'{", ".join(unacknowledged)} within {ACK_TIMEOUT:g} s',
+                    {'published': self.published}))
             self.diagnostics_pub.publish(diagnostic(self, OK, 'replay finished',
                                                     {'published': self.published}))
             self.finished = True

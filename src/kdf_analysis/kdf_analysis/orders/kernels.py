@@ -16,8 +16,8 @@ what a unit tone would give through the same segments (the interpolation's trans
 Values are divided by a power of two per slot (exact) so that squares and sums stay finite.
 Loops run over samples on contiguous rows (real and imaginary parts apart) so that the
 compiler vectorises them. numba keys the cache of ``window_kernels.track_windows``, which holds
-these functions compiled in, on that file's text only: after editing this file, delete
-``__pycache__/window_kernels.*.nbi`` (or its functions run this file's old code).
+these functions compiled in, on that file alone: that module drops its cache when this file is
+newer.
 """
 import math
 
@@ -25,9 +25,11 @@ import numpy as np
 from numba import njit
 
 # Sums may be reassociated (vectorised) but NaN and infinity keep their meaning: a signal near
-# the largest float gives NaN estimates, not garbage.
-JIT = {'cache': True, 'error_model': 'numpy',
-       'fastmath': {'reassoc', 'contract', 'nsz', 'arcp'}}
+# the largest float gives NaN estimates, not garbage. No contraction into fused multiply-adds:
+# numba's in-process compiler and the object code it caches contract differently, so a
+# process that loads the cache would round unlike one that compiled afresh (4e-16 apart: a
+# live node's estimates then differ from the offline ones). Costs no measurable speed.
+JIT = {'cache': True, 'error_model': 'numpy', 'fastmath': {'reassoc', 'nsz', 'arcp'}}
 # Window edges are compared with samples and with each other: no contraction into fused
 # multiply-adds, so that ``j * hop + width`` is the same number wherever it is computed.
 EXACT = {'cache': True, 'error_model': 'numpy'}

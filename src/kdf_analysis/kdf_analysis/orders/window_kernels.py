@@ -4,10 +4,12 @@ the slots' sums of ``kdf_analysis.orders.kernels``. The math is stated in
 ``kdf_analysis.orders.batch``. Loops over orders and over samples are innermost, on contiguous
 rows, so that the compiler vectorises them."""
 import math
+import os
 
 import numpy as np
 from numba import njit
 
+from kdf_analysis.orders import kernels
 from kdf_analysis.orders.kernels import (
     EXACT,
     JIT,
@@ -350,3 +352,17 @@ def track_windows(t: np.ndarray, theta: np.ndarray, x: np.ndarray, first: int, c
             _window((theta, x), phasor, window_sums, geometry, edge,
                     (mean - before) / hop / edge[0], window_plan, work, out, w)
         before, known = mean, True
+
+
+def _forget_stale_cache() -> None:
+    """numba keys ``track_windows``'s cache on this file alone, but it compiles in the kernels
+    of ``kernels.py``: a cache older than that file holds its old code, so it is dropped."""
+    try:
+        index = track_windows._cache._cache_file._index_path  # numba's own: no public name
+        if os.path.getmtime(index) < os.path.getmtime(kernels.__file__):
+            track_windows._cache.flush()
+    except (AttributeError, OSError):
+        pass  # no cache yet, or a numba that keeps it elsewhere: nothing stale to drop
+
+
+_forget_stale_cache()
