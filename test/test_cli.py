@@ -149,13 +149,16 @@ def test_table_writes_the_file_and_the_maps(tmp_path):
 
 
 def test_bench_prints_one_table_of_figures():
-    # Structure only: speed targets are read off the figures, never asserted in tests.
-    result = run_kdf(['bench', '--quick', '--json'])
+    # Structure only: speed targets are read off the figures, never asserted in tests. Two
+    # benchmarks (the whole suite, even --quick, is minutes: make bench runs it).
+    result = run_kdf(['bench', '--quick', '--json', '--only', 'transfer,table'])
     assert result.returncode == 0, result.stderr
     out = json.loads(result.stdout)
     assert out['quick'] and 'cores' in out['machine']
     names = [row['name'] for row in out['rows']]
     assert any('transfer' in n for n in names) and any('lookup table' in n for n in names)
+    bad = run_kdf(['bench', '--only', 'transfer,warp'])
+    assert bad.returncode == 2 and '--only' in bad.stderr and 'graph_processes' in bad.stderr
     for row in out['rows']:
         # A count of lost messages may be 0.
         assert row['figure'] >= 0 and row['unit'] and row['target']

@@ -13,6 +13,11 @@ def add_parser(commands):
                     'the target, and a baseline measured in the same run.')
     parser.add_argument('--quick', action='store_true', help='smaller sizes (under a minute)')
     parser.add_argument('--json', action='store_true', help='print the rows as one JSON object')
+    parser.add_argument('--only', metavar='NAME[,NAME]',
+                        type=lambda text: [name.strip() for name in text.split(',')
+                                           if name.strip()],
+                        help='run only these benchmarks (names as in the table\'s groups: '
+                             'transfer, table, orders, graph_processes, ...)')
     parser.add_argument('--soak', type=float, metavar='SECONDS',
                         help='instead: the graph as three processes paced at 1 kHz for SECONDS '
                              '(600 for ten minutes), with each process\'s memory growth; writes '
@@ -39,9 +44,10 @@ def main(args, ros):
         finally:
             bar.close()
     else:
-        bar = Progress('kdf bench', len(suite.BENCHMARKS), 'benchmarks')
+        benchmarks = suite.selected(args.only)
+        bar = Progress('kdf bench', len(benchmarks), 'benchmarks')
         try:
-            rows = suite.run(args.quick, progress=bar.update)
+            rows = suite.run(args.quick, progress=bar.update, only=args.only)
         finally:
             bar.close()
     machine = f'{platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}'

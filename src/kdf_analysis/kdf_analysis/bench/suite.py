@@ -18,6 +18,7 @@ from kdf_analysis.bench.orders import bench_live_orders, bench_order_accuracy, b
 from kdf_analysis.bench.project import bench_project
 from kdf_analysis.bench.three_processes import bench_graph_processes
 from kdf_analysis.bench.vold_kalman import bench_vold_kalman
+from kdf_sim.common.validation import InputError
 
 BENCHMARKS = (bench_transfer, bench_table, bench_orders, bench_order_methods,
               bench_live_orders, bench_order_accuracy, bench_vold_kalman, bench_integrator,
@@ -25,13 +26,33 @@ BENCHMARKS = (bench_transfer, bench_table, bench_orders, bench_order_methods,
               bench_estimation, bench_graph, bench_graph_processes)
 
 
-def run(quick=False, progress=None):
-    """The rows of every benchmark; ``progress(benchmarks done, benchmarks)``."""
+def names() -> list[str]:
+    """The benchmarks' names, as ``--only`` takes them (``bench_transfer``: ``transfer``)."""
+    return [b.__name__.removeprefix('bench_') for b in BENCHMARKS]
+
+
+def selected(only: list[str] | None = None) -> tuple:
+    """The benchmarks named in ``only`` (all when None), in the suite's order; InputError
+    naming ``--only`` for a name that is not one."""
+    if only is None:
+        return BENCHMARKS
+    known = names()
+    unknown = [name for name in only if name not in known]
+    if unknown or not only:
+        raise InputError('--only', f'{", ".join(unknown) or "nothing"} is not a benchmark; '
+                                   f'they are: {", ".join(known)}')
+    return tuple(b for b, name in zip(BENCHMARKS, known, strict=True) if name in only)
+
+
+def run(quick=False, progress=None, only=None):
+    """The rows of the benchmarks ``only`` names (default all); ``progress(benchmarks done,
+    benchmarks)``."""
+    benchmarks = selected(only)
     rows = []
-    for i, benchmark in enumerate(BENCHMARKS):
+    for i, benchmark in enumerate(benchmarks):
         rows.extend(benchmark(quick))
         if progress:
-            progress(i + 1, len(BENCHMARKS))
+            progress(i + 1, len(benchmarks))
     return rows
 
 
