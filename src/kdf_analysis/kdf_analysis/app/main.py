@@ -20,6 +20,7 @@ from kdf_analysis.app import (
     bench,
     design,
     estimate,
+    importer,
     node,
     orders,
     project,
@@ -38,7 +39,7 @@ from kdf_sim.common.outputs import ResourceError
 from kdf_sim.common.validation import InputError, shown
 
 COMMANDS = (run, project, transfer, synth, table, design, sweep, orders, accuracy, replay, rig,
-            estimate, validate_rig, recover, bench, node)
+            estimate, validate_rig, recover, importer, bench, node)
 # The commands that take ROS arguments (bench checks and refuses them itself).
 ROS_COMMANDS = {command.__name__ for command in (run, replay, node, bench)}
 
