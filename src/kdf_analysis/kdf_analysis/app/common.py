@@ -4,6 +4,7 @@ parameters, a rig recording). Only the standard library and ``kdf_sim.common`` a
 when the parser is built; the models when a command runs, so that every command starts fast."""
 import argparse
 from collections.abc import Callable
+from contextlib import AbstractContextManager
 from dataclasses import fields
 from typing import TYPE_CHECKING, NoReturn
 
@@ -105,6 +106,23 @@ def add_project(parser: argparse.ArgumentParser, what: str) -> None:
     """The ``--project FILE|NAME`` option: a project file or a built-in project's name."""
     parser.add_argument('--project', metavar='FILE|NAME',
                         help=f'project file or built-in project (kdf project list): {what}')
+
+
+def add_scheduler_option(parser: argparse.ArgumentParser) -> None:
+    """The ``--scheduler ADDRESS`` option of a batch command (its tasks on a Dask cluster);
+    ``on_scheduler(args)`` puts it to work."""
+    parser.add_argument('--scheduler', metavar='ADDRESS',
+                        help='run the tasks on the Dask scheduler at ADDRESS (e.g. '
+                             'tcp://host:8786; default $KDF_DASK_SCHEDULER, else the local '
+                             'processes; local: the local processes whatever the variable says)')
+
+
+def on_scheduler(args: argparse.Namespace) -> AbstractContextManager:
+    """A context within which the command's batch runs on the Dask scheduler of
+    ``--scheduler``, else of ``KDF_DASK_SCHEDULER``, else on the local processes (dask is
+    imported only for a scheduler)."""
+    from kdf_sim.common import cluster
+    return cluster.using(*cluster.scheduler_address(args.scheduler))
 
 
 def project_of(args: argparse.Namespace):

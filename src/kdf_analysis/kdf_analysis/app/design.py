@@ -1,7 +1,13 @@
 """``kdf design --project FILE|NAME``: the KDF sized for the project's engine over its
 operating map, as a Pareto front of residual main order against added inertia; writes the
 front, its plots, the chosen design's lookup table and a project file with that design."""
-from kdf_analysis.app.common import add_project, emit, project_of
+from kdf_analysis.app.common import (
+    add_project,
+    add_scheduler_option,
+    emit,
+    on_scheduler,
+    project_of,
+)
 from kdf_sim.common.progress import Progress
 from kdf_sim.common.validation import InputError, integer
 
@@ -21,7 +27,10 @@ def add_parser(commands):
                     'a project file with it into --out.')
     add_project(parser, 'the engine, the map and the bounds (design section), the base masses')
     parser.add_argument('--out', default='kdf-design', help='folder (default kdf-design)')
-    parser.add_argument('--workers', type=int, default=2, help='processes (default 2)')
+    parser.add_argument('--workers', type=int, default=2,
+                        help='processes, or with --scheduler the tasks a generation is split '
+                             'into (default 2)')
+    add_scheduler_option(parser)
     parser.add_argument('--seed', type=int, help='of the optimiser (default design.seed)')
     parser.add_argument('--population', type=int, help='NSGA-II population (design.population)')
     parser.add_argument('--generations', type=int,
@@ -85,17 +94,18 @@ def main(args, ros):
     from kdf_control.scheduling.sizing import size_kdf
     bar = Progress('kdf design', population * (generations + 1), 'designs',
                    enabled=not args.no_progress)
-    try:
-        front = size_kdf(engine, base, operating_map, bounds, workers, seed, bar.update,
-                         population=population, generations=generations,
-                         **drivetrain_of(project))
-    finally:
-        bar.close()
-    chosen = front.points[front.chosen].design
-    from dataclasses import replace
-    chosen = replace(chosen, engine=designed)
-    write_outputs(project, front, chosen, engine, operating_map, paths, workers,
-                  not args.no_progress)
+    with on_scheduler(args):
+        try:
+            front = size_kdf(engine, base, operating_map, bounds, workers, seed, bar.update,
+                             population=population, generations=generations,
+                             **drivetrain_of(project))
+        finally:
+            bar.close()
+        chosen = front.points[front.chosen].design
+        from dataclasses import replace
+        chosen = replace(chosen, engine=designed)
+        write_outputs(project, front, chosen, engine, operating_map, paths, workers,
+                      not args.no_progress)
     emit(result(project, front, paths), args.json)
     return 0
 

@@ -1,6 +1,6 @@
 """``kdf sweep``: the paper's Fig. 6, main-order vibration over speed for KDF, DMF and SMF (or,
 with ``--device none``, the vibratory torques of the 6-cylinder's crankshaft)."""
-from kdf_analysis.app.common import add_project, project_of
+from kdf_analysis.app.common import add_project, add_scheduler_option, on_scheduler, project_of
 from kdf_analysis.app.table import same_file
 from kdf_sim.common.outputs import output_file
 from kdf_sim.common.progress import Progress
@@ -45,6 +45,7 @@ def add_parser(commands):
                         help='lookup table from kdf table (default: built for the engine\'s '
                              'design)')
     parser.add_argument('--workers', type=int, default=2, help='processes (default 2)')
+    add_scheduler_option(parser)
     parser.add_argument('--plot', metavar='FILE.png', default='kdf_sweep.png',
                         help='plot (default kdf_sweep.png)')
     parser.add_argument('--campbell', metavar='FILE.png', default='kdf_campbell.png',
@@ -153,19 +154,20 @@ def main(args, ros):
     check_outputs(args)
     bar = Progress('kdf sweep', 1, 'runs', enabled=not args.no_progress)
     try:
-        if chain:
-            engine, name, crankshaft = chain_of(args, project)
-            result = sweep.chain_sweep(engine, crankshaft, speeds, loads[0], workers,
-                                       bar.update, method=args.steady or 'harmonic',
-                                       damping=args.damping or sweep.DAMPING[0])
-            result['engine'] = name
-        else:
-            powertrain = powertrain_of(args, project)
-            engine, name = powertrain.engine, powertrain.name
-            lookup = table_lookup(args, speeds, workers, powertrain, project)
-            result = sweep.sweep(powertrain, speeds, loads, lookup, devices, workers,
-                                 bar.update)
-            result['shape'] = sweep.shape_checks(result)
+        with on_scheduler(args):
+            if chain:
+                engine, name, crankshaft = chain_of(args, project)
+                result = sweep.chain_sweep(engine, crankshaft, speeds, loads[0], workers,
+                                           bar.update, method=args.steady or 'harmonic',
+                                           damping=args.damping or sweep.DAMPING[0])
+                result['engine'] = name
+            else:
+                powertrain = powertrain_of(args, project)
+                engine, name = powertrain.engine, powertrain.name
+                lookup = table_lookup(args, speeds, workers, powertrain, project)
+                result = sweep.sweep(powertrain, speeds, loads, lookup, devices, workers,
+                                     bar.update)
+                result['shape'] = sweep.shape_checks(result)
     finally:
         bar.close()
     (chain_plot if chain else sweep_plot)(result, args.plot)

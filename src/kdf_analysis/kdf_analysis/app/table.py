@@ -1,5 +1,12 @@
 """``kdf table``: the lookup tables e(speed, load) and beta(speed, load) the controller reads."""
-from kdf_analysis.app.common import add_project, design_from, emit, project_of
+from kdf_analysis.app.common import (
+    add_project,
+    add_scheduler_option,
+    design_from,
+    emit,
+    on_scheduler,
+    project_of,
+)
 from kdf_sim.common.config import check_sections, load_config, section
 from kdf_sim.common.outputs import output_file
 from kdf_sim.common.progress import Progress
@@ -21,6 +28,7 @@ def add_parser(commands):
     parser.add_argument('--plot', metavar='FILE.png',
                         help='maps to write (default: the output name with .png)')
     parser.add_argument('--workers', type=int, help='processes (default 2)')
+    add_scheduler_option(parser)
     parser.add_argument('--json', action='store_true', help='print a summary as one JSON object')
     parser.add_argument('--no-progress', action='store_true',
                         help='do not show progress on stderr')
@@ -96,14 +104,15 @@ def main(args, ros):
         raise error.within('', 'table') from None
     output, plot = outputs(args)
     from kdf_analysis.plots import table_plot
-    bar = Progress('kdf table', len(speeds), 'speeds', enabled=not args.no_progress)
-    try:
-        result = build_table(design, speeds, loads, points, workers, progress=bar.update,
-                             engine=engine)
-    except InputError as error:
-        raise error.within('', 'table') from None
-    finally:
-        bar.close()
+    with on_scheduler(args):
+        bar = Progress('kdf table', len(speeds), 'speeds', enabled=not args.no_progress)
+        try:
+            result = build_table(design, speeds, loads, points, workers, progress=bar.update,
+                                 engine=engine)
+        except InputError as error:
+            raise error.within('', 'table') from None
+        finally:
+            bar.close()
     write_table(result, output)
     table_plot(result, plot)
     unsaturated = ~result.saturated

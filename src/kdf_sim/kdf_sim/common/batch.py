@@ -9,7 +9,10 @@ kernel when its parent dies without a word (SIGKILL). No worker outlives the com
 While the parent works with the pool, Ctrl-C and SIGTERM are held (blocked) and let in only
 between two looks at the jobs: raised anywhere, the exception could land inside one of the
 pool's locks and leave it taken (measured: 1 in 40 SIGTERMs left `kdf table` hanging on its
-exit, its pool's manager thread waiting for a lock the interrupted main thread held)."""
+exit, its pool's manager thread waiting for a lock the interrupted main thread held).
+
+Within ``kdf_sim.common.cluster.using(address)``, the jobs run as tasks of that Dask cluster
+instead (``workers`` is the cluster's then), with the same results, progress and stops."""
 import contextlib
 import ctypes
 import multiprocessing
@@ -33,11 +36,19 @@ STOP_SIGNALS = frozenset({signal.SIGINT, signal.SIGTERM})
 def run_jobs(function: Callable[[Job], Result], jobs: Sequence[Job], workers: int = 2,
              progress: Callable[[int, int], None] | None = None) -> list[Result]:
     """``[function(job) for job in jobs]``, on ``workers`` forked processes when more than
-    one; ``progress(done, total)`` after each job. An exception of a job, Ctrl-C or SIGTERM
-    stops every worker at once and goes on; a worker that dies (killed, out of memory) is a
-    ResourceError."""
+    one, or on the Dask cluster of ``cluster.using`` around the call; ``progress(done,
+    total)`` after each job. An exception of a job, Ctrl-C or SIGTERM stops every worker at
+    once (cancels the cluster's tasks) and goes on; a worker that dies (killed, out of memory)
+    is a ResourceError (on a cluster, its tasks run again on the others). In a daemonic
+    process (a task on a Dask worker), the jobs run one after the other."""
+    from kdf_sim.common import cluster  # imports no dask: that is only done with a cluster
+    client = cluster.current()
+    if client is not None:
+        with held_signals() as let_in:
+            return cluster.run(client, function, jobs, progress, let_in)
     results = [None] * len(jobs)
-    if workers > 1 and len(jobs) > 1:
+    # A daemonic process (a Dask worker's) may not fork: a batch of a task runs in its task.
+    if workers > 1 and len(jobs) > 1 and not multiprocessing.current_process().daemon:
         with held_signals() as let_in:
             context = multiprocessing.get_context('fork')
             pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context,
