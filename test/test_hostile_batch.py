@@ -353,7 +353,9 @@ def test_table_sizes_and_counts(content, field, tmp_path):
                      timeout=60)
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert result.returncode == 2 and len(lines) == 1 and field in lines[0], result.stderr
-    assert time.monotonic() - started < 10.0 and not (tmp_path / 't.yaml').exists()
+    # Refused before any work (the work would take hours): the bound only has to tell those
+    # apart, with room for a loaded machine's start-up.
+    assert time.monotonic() - started < 30.0 and not (tmp_path / 't.yaml').exists()
 
 
 @pytest.mark.parametrize('args, field', [
