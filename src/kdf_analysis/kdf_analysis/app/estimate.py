@@ -1,7 +1,9 @@
-"""``kdf estimate BAG``: rig parameters fitted to a rig recording."""
+"""``kdf estimate BAG``: rig parameters fitted to a rig recording (a ``kdf rig`` bag, or the
+rig's signals named by path in any bag)."""
 import time
 
 from kdf_analysis.app.common import add_project, load_rig, project_of, read_recording, rig_fields
+from kdf_analysis.bags.options import add_rig_options, rig_request
 from kdf_sim.common.progress import Progress
 
 
@@ -13,7 +15,10 @@ def add_parser(commands):
                     'and 3rd order over the ramp; prints the estimates with 95 % intervals and '
                     'the correlation of model and measurement, and writes the fitted parameter '
                     'file. A parameter the recording does not determine is flagged (no interval, '
-                    '"identifiable": false).')
+                    '"identifiable": false). With --signal the recording is read by path from '
+                    'any bag: the torque, the carrier angle (--angle, --angle-from-speed or '
+                    '--angle-from-pulses), the set-point (--setpoint) and optionally the speed, '
+                    'eccentricity and phase.')
     parser.add_argument('bag', metavar='BAG', help='the bag folder (or file)')
     parser.add_argument('--fit', nargs='+',
                         default=['coupling_stiffness', 'coupling_damping', 'carrier_friction'],
@@ -30,7 +35,23 @@ def add_parser(commands):
     parser.add_argument('--json', action='store_true', help='print the report as one JSON object')
     parser.add_argument('--no-progress', action='store_true',
                         help='do not show progress on stderr')
+    add_rig_options(parser)
     return parser
+
+
+def read_rig(args, label, rig):
+    """The recording of ``args.bag``: a kdf rig bag's /rig/measurements, or with --signal the
+    signals the options name by path (the eccentricity and phase, where not named, those of
+    ``rig``)."""
+    from kdf_analysis.rig import fit as rig_fit
+    from kdf_analysis.rig.recording import read_rig_signals
+    request = rig_request(args)
+    if request is None:
+        return read_recording(args, label)
+    reading = Progress(f'{label}: reading', 1, 'messages', enabled=not args.no_progress)
+    data = read_rig_signals(args.bag, request, rig.eccentricity, rig.phase, reading.update)
+    reading.close()
+    return rig_fit.recording(data)
 
 
 def rig_text(rig, comment=''):
@@ -62,9 +83,10 @@ def main(args, ros):
     from kdf_sim.common.outputs import dumps, output_file
     names = list(args.fit)
     budget = rig_fit.check_fit(names, args.max_evaluations)
+    rig_request(args)  # the signal options checked before the work
     output_file(args.out, '--out')
     start = load_rig(args.params, project_of(args))
-    rec = read_recording(args, 'kdf estimate')
+    rec = read_rig(args, 'kdf estimate', start)
     bar = Progress('kdf estimate', budget, 'model runs', enabled=not args.no_progress)
     started = time.monotonic()
     try:

@@ -1,12 +1,16 @@
-"""``kdf orders BAG``: offline order tracking of a recorded bag (any rosbag2 with
-sensor_msgs/JointState)."""
+"""``kdf orders BAG``: offline order tracking of a recorded bag: a JointState signal, or any
+signal named by path with its shaft angle from another topic, a speed or a pulse train; a
+campaign of bags (several, a folder of them, a glob) in parallel processes with one
+summary."""
 import csv
+import functools
 import math
 from pathlib import Path
 
+from kdf_analysis.bags.options import add_signal_options, path_request
 from kdf_sim.common.progress import Progress
 from kdf_sim.common.units import REVOLUTION, RPM
-from kdf_sim.common.validation import InputError, in_range, shown
+from kdf_sim.common.validation import InputError, in_range, integer, shown
 
 UNITS = {'position': 'rad', 'velocity': 'rad/s', 'effort': 'N m'}
 DEFAULT_WINDOW = 'rectangular'  # and DEFAULT_REVS: from the run-up accuracy (README)
@@ -20,30 +24,39 @@ WINDOW_RANGE = (0.1, 1000.0)  # rad, of --window-angle and --hop-angle (as the a
 MAX_WORK = 4e9             # samples x windows over each x orders: some minutes of tracking
 MAX_MEMORY = 1e9           # bytes the estimates of one run may take
 PLOTTED_WINDOWS = 1000     # the PNGs show at most this many windows, evenly spread
+JOINT_DEFAULTS = {'topic': '/joint_states', 'joint': 'crankshaft', 'field': 'velocity',
+                  'angle_joint': None}
 
 
 def add_parser(commands):
     parser = commands.add_parser(
-        'orders', help='offline order tracking of a recorded bag (any rosbag2 with '
-                       'sensor_msgs/JointState)',
-        description='Tracks orders of one joint signal of a JointState topic in a rosbag2 (MCAP '
-                    'or sqlite3): the shaft angle is that joint\'s position (or --angle-joint), '
-                    'unwrapped and counted from the cycle start. Writes orders.csv, orders.json, '
-                    'map.png, campbell.png, cuts.png and the map as arrays (order_map.npz, '
-                    'order_map.json) into --out; with --method vold-kalman also the order '
-                    'waveforms (order_waveforms.npz, order_waveforms.csv).')
-    parser.add_argument('bag', metavar='BAG', help='the bag folder (or file)')
-    parser.add_argument('--topic', default='/joint_states',
+        'orders', help='offline order tracking of a recorded bag (any rosbag2: a JointState '
+                       'signal, or any signal by path)',
+        description='Tracks orders of a signal in a rosbag2 (MCAP or sqlite3): by default one '
+                    'joint signal of a JointState topic, the shaft angle that joint\'s position '
+                    '(or --angle-joint), unwrapped and counted from the cycle start; with '
+                    '--signal TOPIC:FIELD any numeric field of any message, the angle from '
+                    '--angle, --angle-from-speed or --angle-from-pulses (another topic and rate '
+                    'too). Writes orders.csv, orders.json, map.png, campbell.png, cuts.png and '
+                    'the map as arrays (order_map.npz, order_map.json) into --out; with --method '
+                    'vold-kalman also the order waveforms (order_waveforms.npz, '
+                    'order_waveforms.csv). Several bags, a folder of bags or a glob are a '
+                    'campaign: each bag\'s files in a folder of its own under --out, tracked in '
+                    '--workers processes, and campaign.json / campaign.csv beside them.')
+    parser.add_argument('bag', metavar='BAG',
+                        help='the bag folder (or file), a folder of bags, or a glob (quoted)')
+    parser.add_argument('more_bags', metavar='BAG', nargs='*', help='more bags: a campaign')
+    parser.add_argument('--topic', default=JOINT_DEFAULTS['topic'],
                         help='JointState topic (default /joint_states)')
-    parser.add_argument('--joint', default='crankshaft',
+    parser.add_argument('--joint', default=JOINT_DEFAULTS['joint'],
                         help='joint whose signal is tracked (default crankshaft)')
-    parser.add_argument('--field', default='velocity',
+    parser.add_argument('--field', default=JOINT_DEFAULTS['field'],
                         help='position, velocity or effort (default velocity)')
     parser.add_argument('--angle-joint',
                         help='joint whose position is the shaft angle (default: --joint)')
-    parser.add_argument('--angle-from-speed', action='store_true',
-                        help='integrate the angle joint\'s velocity for the angle (a record '
-                             'without angles; phases then refer to the first sample)')
+    add_signal_options(parser, 'the signal to track by path (e.g. /flange:wrench.torque.z), '
+                               'instead of --topic/--joint/--field', 'the shaft angle',
+                       speed_flag=True)
     parser.add_argument('--orders', nargs='+', type=float, default=[1.5, 3.0],
                         help=f'orders, each in (0, 1000], at most {MAX_ORDERS} (default 1.5 3)')
     parser.add_argument('--method', choices=('tracked', 'vold-kalman'), default='tracked',
@@ -72,62 +85,126 @@ def add_parser(commands):
     parser.add_argument('--out', default='kdf-orders',
                         help='folder for the files (default kdf-orders)')
     parser.add_argument('--json', action='store_true', help='print the result as one JSON object')
+    parser.add_argument('--no-plots', action='store_true',
+                        help='draw no map.png, campbell.png, cuts.png (in a campaign of many '
+                             'bags the drawing takes most of the time)')
+    parser.add_argument('--workers', type=int, default=2,
+                        help='processes of a campaign (1 to 64; default 2)')
     parser.add_argument('--no-progress', action='store_true',
                         help='do not show progress on stderr')
     return parser
 
 
 def main(args, ros):
-    import numpy as np
-
-    from kdf_analysis.bags.reader import read_joint_signal
-    from kdf_analysis.orders.maps import write_order_map
-    from kdf_analysis.orders.tracker import track_arrays
-    from kdf_sim.common.outputs import dumps, output_folder, write_file
+    from kdf_analysis.bags.campaign import expand, run_campaign
+    from kdf_sim.common.outputs import dumps, output_folder
     window, hop = check_options(args)
+    request = signal_request(args)
     if not args.out:
         raise InputError('--out', 'is empty: give a folder')
     out = output_folder(args.out, '--out')
-    reading = Progress('kdf orders: reading', 1, 'messages', enabled=not args.no_progress)
-    t, a, x = read_joint_signal(args.bag, args.topic, args.joint, args.field, args.angle_joint,
-                                reading.update, args.angle_from_speed)
+    bags, campaign = expand([args.bag, *args.more_bags])
+    if campaign:
+        before_fork()
+        return run_campaign(args, bags, out, functools.partial(orders_of, request=request,
+                                                               window=window, hop=hop,
+                                                               show=False))
+    result = orders_of(args, out, request, window, hop, not args.no_progress)
+    if args.json:
+        print(dumps(result))
+        return 0
+    speed_rpm = result['orders'][0]['speed_rpm']
+    print(f"{result['samples']} samples, {result['windows']} windows over "
+          f"{min(speed_rpm):.0f}-{max(speed_rpm):.0f} rpm")
+    for cut in result['orders']:
+        print(f"order {cut['order']:g}: amplitude {span(cut['amplitude'])} {result['unit']}"
+              .rstrip())
+    if result['skipped_samples']:
+        print(f"{result['skipped_samples']} samples skipped (NaN, infinite or beyond 1e12 "
+              "rad, or outside the angle's span)")
+    print('files ' + ' '.join(result['files']))
+    return 0
+
+
+def before_fork():
+    """What every bag of a campaign needs, loaded once before the workers fork rather than in
+    each of them (a second or two each): the compiled tracking kernels and the plots."""
+    import importlib
+
+    from kdf_analysis.orders.batch import compile_kernels
+    compile_kernels()
+    importlib.import_module('kdf_analysis.plots')
+
+
+def signal_request(args):
+    """The signal by path (``bags.options.PathRequest``), or None for the JointState options;
+    InputError for both at once."""
+    request = path_request(args)
+    if request is not None:
+        given = [f'--{k.replace("_", "-")}' for k, v in JOINT_DEFAULTS.items()
+                 if getattr(args, k) != v]
+        if given:
+            raise InputError(given[0], 'names a JointState signal; with --signal name it by path '
+                                       '(e.g. /joint_states:velocity[crankshaft])')
+    return request
+
+
+def read_signal(args, request, bar):
+    """(time, angle, value, what was read) of ``args.bag``: the JointState options' signal,
+    or the one ``request`` names by path."""
+    from kdf_analysis.bags.reader import read_joint_signal
+    from kdf_analysis.bags.signals import order_samples
+    if request is None:
+        t, a, x = read_joint_signal(args.bag, args.topic, args.joint, args.field, args.angle_joint,
+                                    bar.update, args.angle_from_speed)
+        angle = (f"the {'velocity' if args.angle_from_speed else 'position'} of "
+                 f'{shown(args.angle_joint or args.joint)}')
+        return t, a, x, {'unit': UNITS[args.field], 'angle_description': angle,
+                         'title': f'{args.topic} {args.joint} {args.field}'}
+    samples = order_samples(args.bag, request.signal, request.angle, '--signal', bar.update)
+    meta = {'topic': request.signal.topic, 'joint': None, 'field': request.signal.field,
+            'angle_joint': None, 'angle_from_speed': request.angle.kind == 'speed',
+            **samples.info}
+    return samples.time, samples.angle, samples.value, {
+        'unit': samples.info['unit'], 'angle_description': f'the angle from {request.angle.path}',
+        'title': str(request.signal), 'fields': meta}
+
+
+def orders_of(args, out, request, window, hop, show):
+    """Tracks ``args.bag`` and writes its files into ``out``: the result of ``--json``."""
+    import numpy as np
+
+    from kdf_analysis.orders.maps import write_order_map
+    from kdf_analysis.orders.tracker import track_arrays
+    from kdf_sim.common.outputs import dumps, write_file
+    reading = Progress('kdf orders: reading', 1, 'messages', enabled=show)
+    t, a, x, meta = read_signal(args, request, reading)
     reading.close()
     map_orders = np.arange(0.5, args.map_max_order + 0.25, 0.5)
     cuts = sorted(set(float(k) for k in args.orders) | set(float(k) for k in args.cut))
     tracked = sorted(set(cuts) | set(map_orders.tolist()))
     check_work(t, a, x, window, hop, len(tracked), len(cuts))
-    bar = Progress('kdf orders: tracking', len(t), 'samples', enabled=not args.no_progress)
+    bar = Progress('kdf orders: tracking', len(t), 'samples', enabled=show)
     arrays = track_arrays(t, a, x, tracked, window, hop, args.window, progress=bar.update)
     bar.close()
     if not arrays['time'].size:
-        raise InputError('BAG', no_windows(args, t, a, x, window))
+        raise InputError('BAG', no_windows(args, t, a, x, window, meta['angle_description']))
     result = tracks(args, len(t), arrays, tracked, window, hop)
+    result.update(meta.get('fields', {}), unit=meta['unit'])
     result['skipped_samples'] = int(len(t) - np.count_nonzero(usable(t, a, x)))
-    files = [out / name for name in FILES]
+    files = [out / name for name in FILES if not (args.no_plots and name.endswith('.png'))]
     if args.method == 'vold-kalman':
-        files += vold_kalman_files(args, t, a, x, arrays, result, out)
+        files += vold_kalman_files(args, t, a, x, arrays, result, out, show)
     write_file(out / 'orders.csv', lambda stream: write_rows(result['orders'], stream))
     write_file(out / 'orders.json', lambda stream: stream.write(dumps(result)))
-    write_order_map(out, arrays, tracked, map_orders, cuts, UNITS[args.field])
-    plot(args, arrays, tracked, map_orders, cuts, out)
+    write_order_map(out, arrays, tracked, map_orders, cuts, meta['unit'])
+    if not args.no_plots:
+        plot(args, arrays, tracked, map_orders, cuts, out, meta['title'], meta['unit'])
     result['files'] = [str(f) for f in files]
-    if args.json:
-        print(dumps(result))
-    else:
-        speed_rpm = result['orders'][0]['speed_rpm']
-        print(f"{result['samples']} samples, {result['windows']} windows over "
-              f"{min(speed_rpm):.0f}-{max(speed_rpm):.0f} rpm")
-        for cut in result['orders']:
-            print(f"order {cut['order']:g}: amplitude {span(cut['amplitude'])} "
-                  f"{UNITS[args.field]}")
-        if result['skipped_samples']:
-            print(f"{result['skipped_samples']} samples skipped (NaN, infinite or beyond 1e12 "
-                  'rad)')
-        print('files ' + ' '.join(result['files']))
-    return 0
+    return result
 
 
-def vold_kalman_files(args, t, a, x, arrays, result, out):
+def vold_kalman_files(args, t, a, x, arrays, result, out, show):
     """--method vold-kalman: the order waveforms of --orders written into ``out``; their
     envelopes at the windows' times go into ``result``. Returns the files."""
     import numpy as np
@@ -135,7 +212,7 @@ def vold_kalman_files(args, t, a, x, arrays, result, out):
     from kdf_analysis.orders.tracker import stretches
     from kdf_analysis.orders.vold_kalman import vold_kalman, write_vold_kalman
     t, a, x = max(stretches(t, a, x, math.inf), key=lambda part: part[0].size)
-    bar = Progress('kdf orders: Vold-Kalman', len(t), 'samples', enabled=not args.no_progress)
+    bar = Progress('kdf orders: Vold-Kalman', len(t), 'samples', enabled=show)
     filtered = vold_kalman(t, a, x, args.orders, args.bandwidth, bar.update)
     bar.close()
     times = np.asarray(arrays['time'])
@@ -168,6 +245,7 @@ def check_options(args):
         if float(k) not in [float(o) for o in args.orders]:
             raise InputError(f'--remove[{i}]', f'{k:g} is not one of --orders')
     in_range('--bandwidth', args.bandwidth, 0.01, 1000.0, 'Hz')
+    integer('--workers', args.workers, 1, 64)
     in_range('--map-max-order', args.map_max_order, 0.5, 200.0)
     if args.window_revs is not None:
         window = in_range('--window-revs', args.window_revs, *REVS_RANGE) * REVOLUTION
@@ -213,13 +291,14 @@ def check_work(t, a, x, window, hop, tracked, cuts):
                                         '--orders or a part of the record')
 
 
-def no_windows(args, t, a, x, window):
+def no_windows(args, t, a, x, window, angle=None):
     """Why a record gave no estimate (the tracker needs a window and a hop of shaft angle
-    turned forward, the stamps increasing, without a gap of more than a window)."""
+    turned forward, the stamps increasing, without a gap of more than a window); ``angle``
+    says where the angle came from (default: the JointState options')."""
     import numpy as np
     keep = usable(t, a, x)
-    angle = (f"the {'velocity' if args.angle_from_speed else 'position'} of "
-             f'{shown(args.angle_joint or args.joint)}')
+    angle = angle or (f"the {'velocity' if args.angle_from_speed else 'position'} of "
+                      f'{shown(args.angle_joint or args.joint)}')
     bad = len(t) - int(np.count_nonzero(keep))
     if np.count_nonzero(keep) < 2:
         return f'{bad} of {len(t)} samples are NaN, infinite or beyond 1e12 rad: none to track'
@@ -294,7 +373,7 @@ def write_rows(cuts, stream):
             writer.writerow([cut['order'], *('' if not math.isfinite(v) else v for v in row)])
 
 
-def plot(args, arrays, tracked, map_orders, cuts, out):
+def plot(args, arrays, tracked, map_orders, cuts, out, title, unit):
     """map.png and campbell.png of the orders up to ``--map-max-order``; cuts.png of
     ``--orders`` and ``--cut``. At most PLOTTED_WINDOWS windows (evenly spread), values that
     are not finite left out."""
@@ -309,8 +388,7 @@ def plot(args, arrays, tracked, map_orders, cuts, out):
     columns = [tracked.index(k) for k in map_orders.tolist()]
     picked = [{'order': k, 'speed_rpm': speed_rpm,
                'amplitude': amplitudes[:, tracked.index(k)]} for k in cuts]
-    title = shown(f'{args.topic} {args.joint} {args.field}', 120, quote=False)
-    unit = UNITS[args.field]
+    title = shown(title, 120, quote=False)
     order_map_plot(speed_rpm, map_orders, amplitudes[:, columns], title, unit, out / 'map.png')
     campbell_plot(speed_rpm, map_orders, amplitudes[:, columns], title, unit,
                   out / 'campbell.png', line_orders=[float(k) for k in args.orders])

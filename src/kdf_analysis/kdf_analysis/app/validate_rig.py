@@ -1,9 +1,11 @@
-"""``kdf validate-rig BAG``: the paper's Fig. 9 for a rig recording, model against
-measurement."""
+"""``kdf validate-rig BAG``: the paper's Fig. 9 for a rig recording (a ``kdf rig`` bag, or the
+rig's signals named by path in any bag), model against measurement."""
 import contextlib
 from pathlib import Path
 
-from kdf_analysis.app.common import add_project, load_rig, project_of, read_recording
+from kdf_analysis.app.common import add_project, load_rig, project_of
+from kdf_analysis.app.estimate import read_rig
+from kdf_analysis.bags.options import add_rig_options, rig_request
 from kdf_sim.common.units import RPM
 from kdf_sim.common.validation import InputError, in_range
 
@@ -13,7 +15,8 @@ def add_parser(commands):
         'validate-rig', help='the paper\'s Fig. 9 for a rig recording: model against measurement',
         description='(a) the torque over time at the start speed, (b) the 1.5th and 3rd order '
                     'over speed, model against measurement, with the first eigenfrequency marked: '
-                    'fig9.png and fig9.json in --out.')
+                    'fig9.png and fig9.json in --out. With --signal the recording is read by path '
+                    'from any bag, as kdf estimate reads it.')
     parser.add_argument('bag', metavar='BAG', help='the bag folder (or file)')
     parser.add_argument('--params', metavar='FILE.yaml',
                         help='rig parameters (default built-in)')
@@ -25,6 +28,7 @@ def add_parser(commands):
     parser.add_argument('--json', action='store_true', help='print the result as one JSON object')
     parser.add_argument('--no-progress', action='store_true',
                         help='do not show progress on stderr')
+    add_rig_options(parser)
     return parser
 
 
@@ -33,13 +37,14 @@ def main(args, ros):
     from kdf_sim.common.outputs import dumps, output_file, output_folder, write_file
     from kdf_sim.rig.model import Diverged
     trace_length = in_range('--trace-length', args.trace_length, 0.01, 100.0, 's')
+    rig_request(args)  # the signal options checked before the work
     rig = load_rig(args.params, project_of(args))
     new = not Path(args.out).exists()
     out = output_folder(args.out, '--out')
     try:
         for name in ('fig9.json', 'fig9.png'):
             output_file(out / name, '--out')
-        rec = read_recording(args, 'kdf validate-rig')
+        rec = read_rig(args, 'kdf validate-rig', rig)
         try:
             result = comparison(rec, rig, trace_length)
         except Diverged as error:

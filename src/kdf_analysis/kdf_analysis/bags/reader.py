@@ -1,5 +1,6 @@
 """Signals out of rosbag2 recordings (MCAP or sqlite3), read with ``rosbags``: any bag with
-``sensor_msgs/JointState``, not only kdf's own topics.
+``sensor_msgs/JointState``, not only kdf's own topics, decoded in bulk (``bulk``; signals of
+any other message type by path: ``signals``).
 
 Whatever a bag holds, a reader returns a result or raises InputError (a bag that is missing,
 not a bag, damaged, or without what was asked for; field ``BAG``, ``--topic`` or ``--joint``),
@@ -14,6 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from kdf_analysis.bags.angles import from_cycle_start, speed_angles, unwrapped
 from kdf_analysis.orders.joints import FIELDS, JointPick, Unwrap
 from kdf_analysis.orders.tracker import SpeedAngle
 from kdf_sim.common.outputs import ResourceError
@@ -37,23 +39,37 @@ def read_joint_signal(bag: Bag, topic: str, joint: str, field: str, angle_joint:
     time (from 0 at the first sample). Times are the header stamps (the bag's receive times
     where a stamp is zero), in time order. A sample whose angle or value is NaN or infinite
     stays in the arrays as it is (the tracker skips it) and is left out of the unwrapping.
-    ``progress(done, total)`` every 2000 messages. InputError for anything the bag lacks,
-    and for fewer than two samples with a finite angle and value."""
+    ``progress(done, total)`` as the messages are read. InputError for anything the bag
+    lacks, and for fewer than two samples with a finite angle and value. Read in bulk
+    (``bulk``): the arrays of ``read_joint_signal_per_message``, many times faster."""
+    if field not in FIELDS:
+        raise InputError('--field', f'{shown(field)} is not one of {", ".join(FIELDS)}')
+    pick = JointPick(joint, field, angle_joint or '', angle_from_speed)
+    t, a, x = _checked(*_bulk_samples(bag, topic, pick, progress), topic, pick)
+    if angle_from_speed:
+        return t, speed_angles(t, a), x
+    finite = np.isfinite(a)
+    if finite.all():  # without masked copies: the memory of the samples, not twice it
+        return t, from_cycle_start(unwrapped(a)), x
+    a = a.copy()
+    a[finite] = unwrapped(a[finite])
+    return t, from_cycle_start(a), x
+
+
+def read_joint_signal_per_message(bag: Bag, topic: str, joint: str, field: str,
+                                  angle_joint: str | None = None,
+                                  progress: Callable[[int, int], None] | None = None,
+                                  angle_from_speed: bool = False
+                                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``read_joint_signal`` as kdf read bags before issue 15: every message deserialised by
+    rosbags and picked, the angle unwrapped sample by sample (the baseline of ``kdf
+    bench``, and the reference the bulk reader is tested against)."""
     if field not in FIELDS:
         raise InputError('--field', f'{shown(field)} is not one of {", ".join(FIELDS)}')
     pick = JointPick(joint, field, angle_joint or '', angle_from_speed)
     times, angles, values = _picked_samples(bag, topic, pick, progress)
-    t, a, x = (np.frombuffer(v, dtype=float) if len(v) else np.zeros(0) for v in
-               (times, angles, values))
-    usable = int(np.count_nonzero(np.isfinite(a) & np.isfinite(x)))
-    if usable < 2:
-        bad = len(t) - usable
-        bad = f', {bad} of them NaN or infinite' if bad else ''
-        raise InputError('--joint', f'{shown(topic, quote=False)} has no {field} of '
-                                    f'{shown(joint)} with a {pick.angle_field} of '
-                                    f'{shown(pick.angle_joint)} ({len(t)} samples{bad})')
-    order = np.argsort(t, kind='stable')
-    t, a, x = t[order], a[order], x[order]
+    t, a, x = _checked(*(np.frombuffer(v, dtype=float) if len(v) else np.zeros(0) for v in
+                         (times, angles, values)), topic, pick)
     if angle_from_speed:
         return t, SpeedAngle().feed(t, a), x
     finite = np.isfinite(a)
@@ -66,20 +82,74 @@ def read_joint_signal(bag: Bag, topic: str, joint: str, field: str, angle_joint:
     return t, a, x
 
 
+def _checked(t, a, x, topic, pick):
+    """The samples in time order (stable); InputError naming --joint unless two of them
+    have a finite angle and value."""
+    usable = int(np.count_nonzero(np.isfinite(a) & np.isfinite(x)))
+    if usable < 2:
+        bad = len(t) - usable
+        bad = f', {bad} of them NaN or infinite' if bad else ''
+        raise InputError('--joint', f'{shown(topic, quote=False)} has no {pick.field} of '
+                                    f'{shown(pick.joint)} with a {pick.angle_field} of '
+                                    f'{shown(pick.angle_joint)} ({len(t)} samples{bad})')
+    if np.all(t[1:] >= t[:-1]):
+        return t, a, x
+    order = np.argsort(t, kind='stable')
+    return t[order], a[order], x[order]
+
+
+def _joint_connections(reader, bag, topic):
+    """The JointState connections of ``topic``; InputError naming --topic if there are none."""
+    on_topic = [c for c in reader.connections if c.topic == topic]
+    name = shown(topic, quote=False)
+    if not on_topic:
+        topics = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
+        raise InputError('--topic', f'{name} is not in {_name(bag)} (topics: '
+                                    f'{shown(topics, 200, quote=False)})')
+    connections = [c for c in on_topic if c.msgtype == JOINT_STATE]
+    if not connections:
+        raise InputError('--topic', f'{name} holds {shown(on_topic[0].msgtype, quote=False)}'
+                                    f', not {JOINT_STATE}')
+    return connections
+
+
+def _bulk_samples(bag, topic, pick, progress):
+    """The stamps, angles and values ``pick`` takes from the JointState messages on
+    ``topic``, in the bag's order, decoded in bulk."""
+    from kdf_analysis.bags.bulk import decode
+    from kdf_analysis.bags.paths import SignalPath, resolve, stamp_paths
+    with reading(bag) as reader:
+        connections = _joint_connections(reader, bag, topic)
+        fielddefs = reader.typestore.fielddefs
+        wanted = ((pick.field, pick.joint), (pick.angle_field, pick.angle_joint))
+        try:
+            paths = [resolve(SignalPath(topic, f'{f}[{j}]', ((f, j),)), JOINT_STATE, fielddefs,
+                             '--topic').steps for f, j in wanted]
+        except InputError:
+            paths = []
+        stamps = stamp_paths(JOINT_STATE, fielddefs)
+        if not paths or stamps is None:
+            raise InputError('--topic', f'{shown(topic, quote=False)}: the bag\'s definition of '
+                                        f'{JOINT_STATE} lacks name, position, velocity or effort')
+        columns = decode(reader, connections, JOINT_STATE, paths,
+                         (stamps[0].steps, stamps[1].steps), progress)
+        if progress:
+            progress(1, 1)
+    times, zero = columns.stamp, columns.stamp <= 0
+    if zero.any():  # a zero stamp: the receive time instead
+        times[zero] = columns.receive[zero]
+    picked = columns.present[0] & columns.present[1]
+    if picked.all():  # no copies: the columns are the samples
+        return times, columns.values[1], columns.values[0]
+    return times[picked], columns.values[1][picked], columns.values[0][picked]
+
+
 def _picked_samples(bag, topic, pick, progress):
     """The stamps, angles and values ``pick`` takes from the JointState messages on
     ``topic``, in the bag's order (arrays of doubles: 8 bytes a number)."""
     with reading(bag) as reader:
-        on_topic = [c for c in reader.connections if c.topic == topic]
+        connections = _joint_connections(reader, bag, topic)
         name = shown(topic, quote=False)
-        if not on_topic:
-            topics = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
-            raise InputError('--topic', f'{name} is not in {_name(bag)} (topics: '
-                                        f'{shown(topics, 200, quote=False)})')
-        connections = [c for c in on_topic if c.msgtype == JOINT_STATE]
-        if not connections:
-            raise InputError('--topic', f'{name} holds {shown(on_topic[0].msgtype, quote=False)}'
-                                        f', not {JOINT_STATE}')
         total = sum(c.msgcount for c in connections) or 1
         times, angles, values = array('d'), array('d'), array('d')
         messages = reader.messages(connections=connections)

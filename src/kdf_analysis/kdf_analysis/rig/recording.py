@@ -25,6 +25,8 @@ from kdf_sim.common.validation import InputError, shown
 if TYPE_CHECKING:  # rosbags is imported where a bag is opened, not with this module
     from rosbags.typesys.store import Typestore
 
+    from kdf_analysis.bags.options import RigRequest
+
 JOINT_STATES = '/joint_states'
 MEASUREMENTS = '/rig/measurements'
 MEASUREMENT_TYPE = 'kdf_msgs/msg/RigMeasurement'
@@ -140,9 +142,11 @@ class RigBagWriter:
 def read_rig_bag(bag: str | Path,
                  progress: Callable[[int, int], None] | None = None) -> dict[str, np.ndarray]:
     """The ``/rig/measurements`` of a bag as arrays: ``time`` (s, header stamps) and every
-    field of RigMeasurement (``torque_sensor_torque`` ...), in time order. InputError for a
-    bag without them, with more than MAX_SAMPLES of them, or with values no rig records
-    (``check_recording``)."""
+    field of RigMeasurement (``torque_sensor_torque`` ...), in time order, decoded in bulk.
+    InputError for a bag without them, with more than MAX_SAMPLES of them, or with values no
+    rig records (``check_recording``)."""
+    from kdf_analysis.bags.bulk import TooMany, decode
+    from kdf_analysis.bags.paths import SignalPath, resolve, stamp_paths
     with reading(bag) as reader:
         connections = [c for c in reader.connections if c.topic == MEASUREMENTS]
         if not connections:
@@ -152,40 +156,105 @@ def read_rig_bag(bag: str | Path,
         if connections[0].msgtype != MEASUREMENT_TYPE:
             raise InputError('BAG', f'{MEASUREMENTS} holds {shown(connections[0].msgtype)}, '
                                     f'not {MEASUREMENT_TYPE}')
-        total = sum(c.msgcount for c in connections)
+        connections = [c for c in connections if c.msgtype == MEASUREMENT_TYPE]
         too_many = InputError('BAG', f'{_name(bag)}: {MEASUREMENTS} holds more than '
                                      f'{MAX_SAMPLES:.0e} messages, the most a rig recording may '
                                      f'have ({MAX_SAMPLES / 5000:g} s at 5 kHz)')
-        if total > MAX_SAMPLES:
+        if sum(c.msgcount for c in connections) > MAX_SAMPLES:
             raise too_many
-        columns = np.empty((len(FIELDS) + 1, max(total, 1024)))
-        done = 0
-        for done, (connection, _, raw) in enumerate(reader.messages(connections=connections),
-                                                    start=1):
-            if done > columns.shape[1]:  # more than the index counts
-                if done > MAX_SAMPLES:
-                    raise too_many
-                columns = np.concatenate((columns, np.empty_like(columns)), axis=1)
-            msg = reader.deserialize(raw, connection.msgtype)
-            columns[0, done - 1] = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-            columns[1:, done - 1] = [getattr(msg, name) for name in FIELDS]
-            if progress and done % 5000 == 0:
-                progress(done, total)
+        fielddefs = reader.typestore.fielddefs
+        stamps = stamp_paths(MEASUREMENT_TYPE, fielddefs)
+        try:
+            paths = [resolve(SignalPath(MEASUREMENTS, name, ((name, None),)), MEASUREMENT_TYPE,
+                             fielddefs, 'BAG').steps for name in FIELDS]
+        except InputError as error:
+            raise InputError('BAG', f"the bag's definition of {MEASUREMENT_TYPE}: "
+                                    f'{error.message}') from None
+        if stamps is None:
+            raise InputError('BAG', f"the bag's definition of {MEASUREMENT_TYPE} has no header")
+        try:
+            columns = decode(reader, connections, MEASUREMENT_TYPE, paths,
+                             (stamps[0].steps, stamps[1].steps), progress, MAX_SAMPLES)
+        except TooMany:
+            raise too_many from None
+    done = columns.receive.size
     if done < 2:
         raise InputError('BAG', f'{_name(bag)}: {MEASUREMENTS} holds {done} messages')
-    columns = columns[:, :done]
-    order = np.argsort(columns[0], kind='stable')
-    data = {name: values[order] for name, values in zip(('time',) + FIELDS, columns, strict=True)}
+    order = np.argsort(columns.stamp, kind='stable')
+    data = {name: values[order] for name, values in zip(('time',) + FIELDS,
+                                                          [columns.stamp] + columns.values,
+                                                          strict=True)}
     check_recording(data, bag)
     return data
 
 
-def check_recording(data: dict[str, np.ndarray], bag: str | Path) -> None:
-    """InputError naming the field of ``/rig/measurements`` (and the message, counted from 1 in
-    time order) that holds what no rig recording can: a value that is not finite or beyond
-    ``LIMITS``, two messages with one stamp, a gap (the samples must come at one rate), a
-    set-point, eccentricity or phase outside what the rig model runs."""
+def read_rig_signals(bag: str | Path, request: 'RigRequest', eccentricity: float, phase: float,
+                     progress: Callable[[int, int], None] | None = None
+                     ) -> dict[str, np.ndarray]:
+    """The arrays of ``read_rig_bag`` from signals named by path (``bags.options``): the
+    torque on its own times, the carrier angle put on them as ``bags.signals`` puts an angle
+    (a position as recorded, unwrapped), the speed, set-point, eccentricity and phase
+    linearly (a number taken as it is; None: ``eccentricity``, ``phase``), over the span
+    where all are defined; the carrier speed without a path the angle's derivative. The
+    checks of ``check_recording``, naming the options."""
+    from kdf_analysis.bags.angles import onto
+    from kdf_analysis.bags.paths import SignalPath
+    from kdf_analysis.bags.signals import angle_of, read_series
+    source = request.angle
+    given = {'--speed': request.speed, '--setpoint': request.setpoint,
+             '--eccentricity': request.eccentricity, '--phase': request.phase}
+    wanted = {'--signal': request.signal, source.option: source.path}
+    wanted.update({o: p for o, p in given.items() if isinstance(p, SignalPath)})
+    series = read_series(bag, wanted, progress)
+    torque = series['--signal']
+    t = torque.time
+    if t.size > MAX_SAMPLES:
+        raise InputError('--signal', f'{request.signal}: {t.size} samples, more than the '
+                                     f'{MAX_SAMPLES:.0e} a rig recording may have')
+    t_angle, angle, _ = angle_of(series[source.option], source, from_cycle=False)
+    defaults = {'--eccentricity': eccentricity, '--phase': phase}
+
+    def on_times(option):
+        value = given[option]
+        if not isinstance(value, SignalPath):
+            return np.full(t.size, defaults[option] if value is None else value)
+        s = series[option]
+        keep = np.isfinite(s.value)
+        return np.interp(t, s.time[keep], s.value[keep], left=np.nan, right=np.nan)
+    data = {'time': t, 'torque_sensor_torque': torque.value,
+            'carrier_angle': onto(t_angle, angle, t, source.option, str(source.path)),
+            **{name: on_times(option) for name, option in (
+                ('speed_setpoint', '--setpoint'), ('eccentricity', '--eccentricity'),
+                ('phase', '--phase'))}}
+    if request.speed is not None:
+        data['carrier_speed'] = on_times('--speed')
+    inside = np.flatnonzero(np.logical_and.reduce([np.isfinite(v) for v in data.values()]))
+    if inside.size < 2:
+        raise InputError('--signal', f'{request.signal}: fewer than two samples where every '
+                                     'signal of the recording is defined (their times overlap '
+                                     'too little)')
+    data = {k: v[inside[0]:inside[-1] + 1] for k, v in data.items()}
+    if request.speed is None:
+        data['carrier_speed'] = np.gradient(data['carrier_angle'], data['time'])
+    labels = {'time': '--signal (its times)', 'torque_sensor_torque': '--signal',
+              'carrier_angle': source.option,
+              'carrier_speed': '--speed' if request.speed else source.option,
+              'speed_setpoint': '--setpoint', 'eccentricity': '--eccentricity',
+              'phase': '--phase'}
+    check_recording(data, bag, labels)
+    return data
+
+
+def check_recording(data: dict[str, np.ndarray], bag: str | Path,
+                    labels: dict[str, str] | None = None) -> None:
+    """InputError naming the field of ``/rig/measurements`` (or the option of ``labels`` that
+    gave it) and the message, counted from 1 in time order, that holds what no rig recording
+    can: a value that is not finite or beyond ``LIMITS``, two messages with one stamp, a gap
+    (the samples must come at one rate), a set-point, eccentricity or phase outside what the
+    rig model runs."""
     from kdf_sim.rig.model import DEFAULT_RIG, LIMITS
+    labels = labels or {name: f'{MEASUREMENTS}.{name}' for name in FIELDS} | {
+        'time': f'{MEASUREMENTS}.header.stamp'}
     ranges = dict.fromkeys(FIELDS, (-LIMIT, LIMIT))
     ranges.update(time=STAMPS, speed_setpoint=SETPOINT,
                   eccentricity=(0.0, DEFAULT_RIG.design.eccentricity_max), phase=LIMITS['phase'])
@@ -196,19 +265,19 @@ def check_recording(data: dict[str, np.ndarray], bag: str | Path) -> None:
             value = float(values[bad[0]])
             allowed = (f'outside [{low:.6g}, {high:.6g}]{UNITS.get(name, "")}'
                        if math.isfinite(value) else 'every value must be finite')
-            raise InputError(f'{MEASUREMENTS}.{"header.stamp" if name == "time" else name}',
-                             f'message {bad[0] + 1} of {_name(bag)} holds {value:g}: {allowed}')
+            raise InputError(labels[name], f'message {bad[0] + 1} of {_name(bag)} holds '
+                                           f'{value:g}: {allowed}')
     period = np.diff(data['time'])
     median = float(np.median(period))
     uneven = np.flatnonzero((period < 0.5 * median) | (period > 1.5 * median))
     if median <= 0.0 or uneven.size:
         i = int(uneven[0]) if uneven.size else 0
-        raise InputError(f'{MEASUREMENTS}.header.stamp',
+        raise InputError(labels['time'],
                          f'the samples of {_name(bag)} must come at one rate: '
                          f'{period[i]:.3g} s from message {i + 1} to {i + 2}, the median '
                          f'{median:.3g} s')
     if not RATE[0] * (1 - 1e-6) <= 1.0 / median <= RATE[1] * (1 + 1e-6):
-        raise InputError(f'{MEASUREMENTS}.header.stamp',
+        raise InputError(labels['time'],
                          f'the sample rate of {_name(bag)} must be in [{RATE[0]:g}, '
                          f'{RATE[1]:g}] Hz, got {1.0 / median:.4g} Hz')
 
