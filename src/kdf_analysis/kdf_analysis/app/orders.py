@@ -7,6 +7,7 @@ import functools
 import math
 from pathlib import Path
 
+from kdf_analysis.app.common import add_scheduler_option, on_scheduler
 from kdf_analysis.bags.options import add_signal_options, path_request
 from kdf_sim.common.progress import Progress
 from kdf_sim.common.units import REVOLUTION, RPM
@@ -90,6 +91,7 @@ def add_parser(commands):
                              'bags the drawing takes most of the time)')
     parser.add_argument('--workers', type=int, default=2,
                         help='processes of a campaign (1 to 64; default 2)')
+    add_scheduler_option(parser)  # a campaign's bags as tasks of a Dask cluster
     parser.add_argument('--no-progress', action='store_true',
                         help='do not show progress on stderr')
     return parser
@@ -106,9 +108,10 @@ def main(args, ros):
     bags, campaign = expand([args.bag, *args.more_bags])
     if campaign:
         before_fork()
-        return run_campaign(args, bags, out, functools.partial(orders_of, request=request,
-                                                               window=window, hop=hop,
-                                                               show=False))
+        with on_scheduler(args):
+            return run_campaign(args, bags, out, functools.partial(orders_of, request=request,
+                                                                   window=window, hop=hop,
+                                                                   show=False))
     result = orders_of(args, out, request, window, hop, not args.no_progress)
     if args.json:
         print(dumps(result))

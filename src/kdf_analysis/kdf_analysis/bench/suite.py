@@ -17,6 +17,7 @@ from kdf_analysis.bench.design import bench_design
 from kdf_analysis.bench.one_process import bench_graph
 from kdf_analysis.bench.orders import bench_live_orders, bench_order_accuracy, bench_order_methods
 from kdf_analysis.bench.project import bench_project
+from kdf_analysis.bench.rigdata import bench_rigdata
 from kdf_analysis.bench.rigdata_import import bench_rigdata_import
 from kdf_analysis.bench.three_processes import bench_graph_processes
 from kdf_analysis.bench.vold_kalman import bench_vold_kalman
@@ -25,7 +26,7 @@ from kdf_sim.common.validation import InputError
 BENCHMARKS = (bench_transfer, bench_table, bench_orders, bench_order_methods,
               bench_live_orders, bench_order_accuracy, bench_vold_kalman, bench_integrator,
               bench_sweep, bench_crankshaft, bench_project, bench_design, bench_rig,
-              bench_estimation, bench_rigdata_import, bench_cluster, bench_graph,
+              bench_estimation, bench_rigdata, bench_rigdata_import, bench_cluster, bench_graph,
               bench_graph_processes)
 
 
