@@ -52,3 +52,13 @@ def table_file(tmp_path_factory):
     write_table(build_table(I3_DESIGN, np.array([1500.0, 2500.0]), np.array([0.5, 1.0]), points=64,
                             workers=1), path)
     return yaml.safe_load(path.read_text())
+
+
+def pytest_collection_modifyitems(config, items):
+    """With ``-n 2 --dist loadgroup`` (make test): the tests that spin nodes on a domain of
+    their own run one at a time on one worker (two graphs at once would share the two cores
+    with each other as well as with the other worker's tests); every other module's tests
+    stay together on one worker (its module fixtures are computed once)."""
+    for item in items:
+        uses_ros = {'ros_domain', 'ros_context'} & set(item.fixturenames)
+        item.add_marker(pytest.mark.xdist_group('ros' if uses_ros else item.module.__name__))

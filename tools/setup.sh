@@ -11,7 +11,8 @@ set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 venv="$root/.venv"
 stamps="$venv/.kdf"
-build="$root/build/kdf_msgs"
+# Not build/kdf_msgs: that is colcon's (make colcon), configured for another prefix.
+build="$stamps/build/kdf_msgs"
 
 say() { printf 'setup: %s\n' "$*" >&2; }
 fail() { printf 'setup: error: %s\n' "$*" >&2; exit 1; }

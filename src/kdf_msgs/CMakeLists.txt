@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ActuatorState.msg"
   "msg/OrderTrack.msg"
   "msg/RigMeasurement.msg"
+  "msg/SampleBlock.msg"
   DEPENDENCIES builtin_interfaces std_msgs
 )
 

@@ -6,13 +6,15 @@ NODES = {
     'control': ('kdf_control.nodes.control_node', 'ControlNode'),
     'analysis': ('kdf_analysis.nodes.analysis_node', 'AnalysisNode'),
     'replay': ('kdf_analysis.nodes.replay_node', 'ReplayNode'),
+    'foxglove': ('kdf_analysis.nodes.foxglove_node', 'FoxgloveNode'),
 }
-# name: (ROS node name, module of its PARAMETERS list)
+# name: (ROS node name, the modules of its PARAMETERS lists)
 SPECS = {
-    'sim': ('kdf_sim', 'kdf_sim.runtime.parameters'),
-    'control': ('kdf_control', 'kdf_control.supervision.parameters'),
-    'analysis': ('kdf_analysis', 'kdf_analysis.nodes.analysis_node'),
-    'replay': ('kdf_replay', 'kdf_analysis.nodes.replay_node'),
+    'sim': ('kdf_sim', ('kdf_sim.runtime.parameters',)),
+    'control': ('kdf_control', ('kdf_control.supervision.parameters', 'kdf_control.runtime.edge')),
+    'analysis': ('kdf_analysis', ('kdf_analysis.nodes.analysis_node',)),
+    'replay': ('kdf_replay', ('kdf_analysis.nodes.replay_node',)),
+    'foxglove': ('kdf_foxglove', ('kdf_analysis.nodes.foxglove_node',)),
 }
 
 
@@ -20,19 +22,21 @@ def add_parser(commands):
     parser = commands.add_parser(
         'node', help='start one node alone (as ros2 run would)',
         description='Starts one node; ROS arguments (--ros-args -p NAME:=VALUE, --params-file '
-                    'FILE) go last. Stops on Ctrl-C or SIGTERM.')
+                    'FILE, -r FROM:=TO) go last. Stops on Ctrl-C or SIGTERM. foxglove serves '
+                    'the graph to Foxglove (ws://localhost:8765 unless -p port:=N).')
     parser.add_argument('name', choices=sorted(NODES), help='which node')
     return parser
 
 
 def node_parameters(*names, extra=None):
     """{ROS node name: its parameter names} of the kdf nodes ``names`` (sim, control, analysis,
-    replay), with ``extra`` nodes ({name: parameter names}) besides."""
+    replay, foxglove), with ``extra`` nodes ({name: parameter names}) besides."""
     import importlib
     nodes = dict(extra or {})
     for name in names:
-        node, module = SPECS[name]
-        nodes[node] = [spec.name for spec in importlib.import_module(module).PARAMETERS]
+        node, modules = SPECS[name]
+        nodes[node] = [spec.name for module in modules
+                       for spec in importlib.import_module(module).PARAMETERS]
     return nodes
 
 

@@ -24,6 +24,11 @@ def add_parser(commands):
                         help='print the summary as one JSON object on stdout')
     parser.add_argument('--no-progress', action='store_true',
                         help='do not show progress on stderr')
+    parser.add_argument('--foxglove', action='store_true',
+                        help='serve the running graph to Foxglove (WebSocket on localhost)')
+    parser.add_argument('--foxglove-port', type=int, metavar='N',
+                        help='port of the live view (default 8765, Foxglove\'s; implies '
+                             '--foxglove)')
     return parser
 
 
@@ -34,11 +39,19 @@ def main(args, ros):
     from kdf_sim.models.profile import scenario_from_config
     scenario = scenario_from_config(load_config(args.config)) if args.config else None
     project = project_of(args)
+    live = args.foxglove or args.foxglove_port is not None
     # Before any work (the table takes seconds): the nodes of the graph and their parameters.
-    check_ros(ros, 'sim', 'control', 'analysis', extra={'kdf_run_monitor': []})
-    code, summary = runup.main_job(['kdf'] + ros, args.out, scenario, args.table,
-                                   not args.no_baseline, not args.no_progress, args.config,
-                                   project)
+    check_ros(ros, 'sim', 'control', 'analysis',
+              extra={'kdf_run_monitor': [], **({'kdf_foxglove': ['topics']} if live else {})})
+    view = live_view(args.foxglove_port) if live else None
+    try:
+        extra = () if view is None else (lambda: live_node(view),)
+        code, summary = runup.main_job(['kdf'] + ros, args.out, scenario, args.table,
+                                       not args.no_baseline, not args.no_progress, args.config,
+                                       project, extra)
+    finally:
+        if view is not None:
+            view.close()
     if code:
         return code
     if summary.get('interrupted'):
@@ -50,6 +63,23 @@ def main(args, ros):
     else:
         print_summary(summary)
     return 0
+
+
+def live_view(port):
+    """The live view's server, on ``port`` (default 8765); one line on stderr says where."""
+    import sys
+
+    from kdf_analysis.live.server import DEFAULT_PORT, layout_file
+    from kdf_analysis.nodes.foxglove_node import started_view
+    view = started_view(DEFAULT_PORT if port is None else port, '--foxglove-port')
+    print(f'kdf run: live view on {view.url} (in Foxglove: Open connection, Foxglove '
+          f'WebSocket; the layout: {layout_file()})', file=sys.stderr)
+    return view
+
+
+def live_node(view):
+    from kdf_analysis.nodes.foxglove_node import FoxgloveNode
+    return FoxgloveNode(view=view)
 
 
 def print_summary(summary):

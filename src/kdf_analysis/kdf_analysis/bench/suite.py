@@ -14,6 +14,7 @@ from kdf_analysis.bench.compute import (
 )
 from kdf_analysis.bench.crankshaft import bench_crankshaft
 from kdf_analysis.bench.design import bench_design
+from kdf_analysis.bench.foxglove import bench_live_view
 from kdf_analysis.bench.one_process import bench_graph
 from kdf_analysis.bench.orders import bench_live_orders, bench_order_accuracy, bench_order_methods
 from kdf_analysis.bench.project import bench_project
@@ -27,7 +28,7 @@ BENCHMARKS = (bench_transfer, bench_table, bench_orders, bench_order_methods,
               bench_live_orders, bench_order_accuracy, bench_vold_kalman, bench_integrator,
               bench_sweep, bench_crankshaft, bench_project, bench_design, bench_rig,
               bench_estimation, bench_rigdata, bench_rigdata_import, bench_cluster, bench_graph,
-              bench_graph_processes)
+              bench_graph_processes, bench_live_view)
 
 
 def names() -> list[str]:

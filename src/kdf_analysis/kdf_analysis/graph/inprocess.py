@@ -67,12 +67,13 @@ class Monitor(Node):
             self.last_stamp_ns = stamp_ns(msg.clock)
 
 
-def run(args, defaults=None, control=(), progress=True, label='kdf run', analysis=()):
+def run(args, defaults=None, control=(), progress=True, label='kdf run', analysis=(), extra=()):
     """Runs the graph until the sim's scenario ends; returns (exit code, summary dict).
     ``args`` are the process arguments with any ROS arguments, ``defaults`` the sim
     parameter defaults of the scenario (BUILTIN_SCENARIO if None), ``control`` parameters
     the controller must take (they win over the command line), ``analysis`` likewise for the
-    analysis node."""
+    analysis node; ``extra`` makes more nodes for the executor (each called once, e.g. the
+    live view)."""
     defaults = BUILTIN_SCENARIO if defaults is None else defaults
     started = time.monotonic()
     bar, disturbed, next_check = [], [], [started + CHECK_PERIOD]
@@ -82,14 +83,15 @@ def run(args, defaults=None, control=(), progress=True, label='kdf run', analysi
         bar.append(Progress(label, sim.duration or math.inf, 's of sim time', enabled=progress))
         controller = ControlNode(parameter_overrides=list(control)) if control else ControlNode()
         tracker = AnalysisNode(parameter_overrides=list(analysis)) if analysis else AnalysisNode()
-        return [sim, controller, tracker, Monitor(topics=('order_tracks', '/diagnostics'))]
+        return [sim, controller, tracker, Monitor(topics=('order_tracks', '/diagnostics')),
+                *(make() for make in extra)]
 
     def finish(nodes, interrupted):
         bar[0].close()
-        found = received_more_than_sent(*nodes)
+        found = received_more_than_sent(*nodes[:4])
         if found and not interrupted and not disturbed:
             disturbed.append(found)
-        return summarise(nodes, time.monotonic() - started, interrupted)
+        return summarise(nodes[:4], time.monotonic() - started, interrupted)
 
     def tick(nodes):
         bar[0].update(nodes[0].steps * nodes[0].period_ns * 1e-9)

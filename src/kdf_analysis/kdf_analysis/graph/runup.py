@@ -49,12 +49,12 @@ def reduction_db(on, off, band):
 
 
 def main_job(ros_args, out_dir, scenario=None, table_path=None, baseline=True, progress=True,
-             config=None, project=None):
+             config=None, project=None, extra=()):
     """Returns (exit code, summary). Writes the table (unless given), the plot, into
     ``out_dir``; both checked before any work. The graph runs on a ROS domain of its own
     (``graph_domain``, reserved first: a run refused there has done no work). A run that
     measured nothing is an error (``check_measured``); ``config`` names the scenario's file,
-    if any, for that message."""
+    if any, for that message. ``extra``: more nodes for each run's graph (``graph.run``)."""
     out = output_folder(out_dir, '--out')
     plot = output_file(out / 'kdf_runup.png', '--out')
     if table_path is None:
@@ -84,7 +84,7 @@ def main_job(ros_args, out_dir, scenario=None, table_path=None, baseline=True, p
                                     engine=engine), table_path)
         lookup = Lookup.from_file(table_path)
         code, summary, off = runs(ros_args, scenario, table_path, baseline, progress, config,
-                                  analysis, limits)
+                                  analysis, limits, extra)
     if off is None:
         return code, summary
     summary['baseline'] = {k: off[k] for k in ('control_mode', 'track_time_s', 'speed_rpm',
@@ -99,13 +99,14 @@ def main_job(ros_args, out_dir, scenario=None, table_path=None, baseline=True, p
     return 0, summary
 
 
-def runs(ros_args, scenario, table_path, baseline, progress, config, analysis=(), limits=()):
+def runs(ros_args, scenario, table_path, baseline, progress, config, analysis=(), limits=(),
+         extra=()):
     """The controlled run and (with ``baseline``, unless the first was stopped) the run with
     e = 0: (exit code, summary, the baseline's summary or None)."""
     lookup_mode = [Parameter('mode', value='lookup'),
                    Parameter('table_file', value=str(table_path)), *limits]
     code, summary = graph.run(ros_args, scenario, lookup_mode, progress,
-                              'kdf run (KDF scheduled)', analysis)
+                              'kdf run (KDF scheduled)', analysis, extra)
     if summary is not None:
         summary['settle_time_s'] = settle_time(scenario)
     if code or summary['interrupted']:
@@ -114,7 +115,7 @@ def runs(ros_args, scenario, table_path, baseline, progress, config, analysis=()
     if not baseline:
         return code, summary, None
     code, off = graph.run(ros_args, scenario, [Parameter('mode', value='off')], progress,
-                          'kdf run (e = 0)', analysis)
+                          'kdf run (e = 0)', analysis, extra)
     if code:
         return code, summary, None
     if not off['interrupted']:

@@ -6,14 +6,21 @@ the command to e = 0 (the mechanism then is a plain flywheel) while the engine s
 or invalid, and resumes when it returns. An optional adaptive trim
 (``kdf_control.supervision.trim``, off by default) corrects the table's values from the live
 order tracks of the crankshaft speed. The decisions are the ``Supervisor``'s
-(``kdf_control.supervision.supervisor``); this node translates messages and parameters."""
+(``kdf_control.supervision.supervisor``); this node translates messages and parameters.
+
+At the rig's edge (``kdf_control.runtime.edge``) the speed and load may come from standard
+messages (a JointState joint's velocity, Float64 topics) and the commands go to a ros2_control
+forward command controller as well as, or instead of, kdf's ActuatorCommand."""
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray
 
-from kdf_control.supervision.decisions import NOTHING, Level
+from kdf_control.runtime import edge
+from kdf_control.supervision.decisions import NOTHING, Decision, Level
 from kdf_control.supervision.parameters import PARAMETERS, parameter_lookup
 from kdf_control.supervision.supervisor import WATCHDOG_PERIOD, Supervisor
 from kdf_msgs.msg import ActuatorCommand, ActuatorState, EngineState, OrderTrack
@@ -24,30 +31,73 @@ from kdf_sim.ros.spin import node_main
 MODES = {'off': ActuatorCommand.MODE_OFF, 'fixed': ActuatorCommand.MODE_FIXED,
          'lookup': ActuatorCommand.MODE_LOOKUP, 'fallback': ActuatorCommand.MODE_FALLBACK}
 LEVELS = {Level.OK: OK, Level.WARN: WARN, Level.ERROR: ERROR}
+TYPE_CHECK_TICKS = 100  # watchdog ticks (1 s) between looks at the types offered on its topics
+
+
+def type_problems(node, reported, taken=None):
+    """Lines for the topics ``node`` takes (``taken``: topic -> type; default: those of its
+    subscriptions) whose publishers offer another type (a remap to a topic of another type:
+    nothing arrives, and ROS says nothing); each line once, ``reported`` keeps those said."""
+    if taken is None:
+        taken = {s.topic_name: edge.type_name(s.msg_type.__module__, s.msg_type.__name__)
+                 for s in node.subscriptions}
+    offered = {topic: [info.topic_type for info in node.get_publishers_info_by_topic(topic)]
+               for topic in taken}
+    lines = [line for line in edge.type_mismatches(taken, offered) if line not in reported]
+    reported.update(lines)
+    return lines
 
 
 class ControlNode(Node):
     def __init__(self, **kwargs):
         super().__init__('kdf_control', **kwargs)
-        use_sim_time(self)
-        self.params = declare(self, PARAMETERS)
+        # Sim time unless the user says otherwise: a rig without /clock runs on its own time.
+        if 'use_sim_time' not in self._parameter_overrides:
+            use_sim_time(self)
+        self.params = declare(self, PARAMETERS + edge.PARAMETERS)
+        config = edge.edge_config(self.params)
+        self.edge = edge.EdgeInputs(config)
+        # kdf's own engine_state carries speed and load: the supervisor checks it as it comes.
+        self.direct = config.speed_source == config.load_source == edge.ENGINE_STATE
         self.supervisor = Supervisor(self.params, parameter_lookup(self.params), time.monotonic())
         watch(self, self.params, self.supervisor.refusal,
               lambda _, values: self.supervisor.configure(values))
-        self.command_pub = self.create_publisher(ActuatorCommand, 'actuator_command', 100)
+        self.command_pub = (self.create_publisher(ActuatorCommand, 'actuator_command', 100)
+                            if config.actuator_command else None)
+        self.forward_pub = (self.create_publisher(Float64MultiArray, config.commands_topic, 100)
+                            if config.controller else None)
+        self.forward_msg = Float64MultiArray()
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # A controller (re)started under a running mechanism takes over from where the actuators
         # stand: its first command waits for the first actuator_state while one is published.
         self.takeover = self.create_subscription(ActuatorState, 'actuator_state',
                                                  self._on_actuator_state, 1)
-        # Deep enough for bursts at a 10 kHz sample rate (measured: a queue of 100 dropped 1 %).
-        self.create_subscription(EngineState, 'engine_state', self._on_engine_state, 1000)
+        self._subscribe_inputs(config)
         self.create_subscription(OrderTrack, 'order_tracks', self._on_order_track, 100)
+        self.type_reports, self.ticks = set(), 0
         self.create_timer(WATCHDOG_PERIOD, self._watchdog,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._check_clock()
         # Setting use_sim_time anew makes rclpy subscribe to /clock anew.
         self.add_post_set_parameters_callback(lambda _: self._check_clock())
+
+    def _subscribe_inputs(self, config):
+        """The subscriptions of the chosen sources of speed and load (``self.inputs``: their
+        resolved topics by source)."""
+        # Deep enough for bursts at a 10 kHz sample rate (measured: a queue of 100 dropped 1 %).
+        wanted = []
+        if config.takes_engine_state:
+            wanted.append((EngineState, edge.ENGINE_STATE, self._on_engine_state, 1000))
+        if config.speed_source == 'joint_state':
+            wanted.append((JointState, edge.JOINT_STATES, self._on_joint_state, 1000))
+        elif config.speed_source == 'float64':
+            wanted.append((Float64, edge.SPEED, self._on_speed, 1000))
+        if config.load_source == 'float64':
+            wanted.append((Float64, edge.LOAD, self._on_load, 100))
+        self.inputs = {}
+        for kind, topic, callback, depth in wanted:
+            self.inputs[topic] = self.create_subscription(kind, topic, callback,
+                                                          depth).topic_name
 
     # What tests, the graph and kdf bench read of the controller.
     @property
@@ -60,7 +110,7 @@ class ControlNode(Node):
 
     @property
     def rejected_inputs(self):
-        return self.supervisor.rejected_inputs
+        return self.supervisor.rejected_inputs + self.edge.rejected
 
     @property
     def rejected_tracks(self):
@@ -84,11 +134,48 @@ class ControlNode(Node):
 
     # Inputs.
     def _on_engine_state(self, msg):
+        if self.direct:
+            self._answer(stamp_ns(msg.header.stamp), msg.speed, msg.load, msg.header.stamp)
+        else:
+            self._take(self.edge.on_engine_state(stamp_ns(msg.header.stamp), msg.speed, msg.load,
+                                                 self.inputs[edge.ENGINE_STATE]),
+                       msg.header.stamp)
+
+    def _on_joint_state(self, msg):
+        if self.supervisor.takeover_pending:  # a joint state broadcaster's actuator joints
+            found = self.edge.actuator_positions(msg.name, msg.position)
+            if found is not None:
+                self._carry_out(self.supervisor.on_actuator_state(*found), msg.header.stamp)
+        self._take(self.edge.on_joint_state(stamp_ns(msg.header.stamp), msg.name, msg.velocity,
+                                            self.inputs[edge.JOINT_STATES]), msg.header.stamp)
+
+    def _on_speed(self, msg):
+        # A Float64 has no stamp: the sample is the node's time of arrival.
+        now = self.get_clock().now()
+        self._take(self.edge.on_speed(now.nanoseconds, msg.data, self.inputs[edge.SPEED]),
+                   now.to_msg())
+
+    def _on_load(self, msg):
+        self._take(self.edge.take_load(msg.data, self.get_clock().now().nanoseconds,
+                                       self.inputs[edge.LOAD]), None)
+
+    def _take(self, answer, stamp):
+        """Answers an operating point of the edge, or reports why an input was rejected."""
+        if isinstance(answer, edge.Sample):
+            self._answer(answer.t_ns, answer.speed, answer.load, stamp)
+        elif isinstance(answer, edge.Problem):
+            if answer.first:
+                self.get_logger().warn(answer.text)
+            if answer.due:
+                self._carry_out(Decision(reports=(self.supervisor._report(Level.ERROR,
+                                                                          answer.text),)), stamp)
+
+    def _answer(self, t_ns, speed, load, stamp):
         supervisor = self.supervisor
         # Asked only while the takeover waits: a graph query per sample would cost at 10 kHz.
         publisher = supervisor.takeover_pending and self.count_publishers('actuator_state') > 0
-        self._carry_out(supervisor.on_engine_state(stamp_ns(msg.header.stamp), msg.speed, msg.load,
-                                                   time.monotonic(), publisher), msg.header.stamp)
+        self._carry_out(supervisor.on_engine_state(t_ns, speed, load, time.monotonic(),
+                                                   publisher), stamp)
 
     def _on_actuator_state(self, msg):
         self._carry_out(self.supervisor.on_actuator_state(msg.eccentricity, msg.phase),
@@ -125,6 +212,12 @@ class ControlNode(Node):
             self.destroy_subscription(self.takeover)
             self.takeover = None
         self._carry_out(self.supervisor.on_tick(now_ns, wall), None)
+        self.ticks += 1
+        if self.ticks % TYPE_CHECK_TICKS == 0:
+            for line in type_problems(self, self.type_reports):
+                self.get_logger().warn(line)
+                self.diagnostics_pub.publish(diagnostic(
+                    self, WARN, line, stamp=self.get_clock().now().to_msg()))
 
     # Outputs.
     def _carry_out(self, decision, input_stamp):
@@ -151,7 +244,12 @@ class ControlNode(Node):
         msg.header.stamp = self.get_clock().now().to_msg()
         if input_stamp is not None:
             msg.input_stamp = input_stamp
-        self.command_pub.publish(msg)
+        if self.command_pub is not None:
+            self.command_pub.publish(msg)
+        if self.forward_pub is not None:
+            self.forward_msg.data = edge.command_data(self.edge.config, command.eccentricity,
+                                                      command.phase)
+            self.forward_pub.publish(self.forward_msg)
 
     def log_counts(self):
         self.get_logger().info(f'{self.received_inputs} engine_state received, '

@@ -8,9 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from kdf_sim.common.units import CYCLE
 from kdf_sim.common.validation import in_range, positive
-from kdf_sim.dynamics import torsion
+from kdf_sim.dynamics import outputs, torsion
 
 GRID = 1024  # points over 2 pi of the variable-inertia tables
 
@@ -179,6 +178,9 @@ class Model:
                 self.sp_i, self.sp_j, self.sp_par, self.pd_rotor, self.pd_dof, self.pd_par,
                 self.load_mode, self.load_node, self.load_par)
 
+    def _variable(self):
+        return self.vi_node, self.vi_ratio, self.vi_offset, self.vi_values, self.vi_slopes
+
     def blend(self, k: int, position: float) -> None:
         """Variable inertia ``k`` interpolated linearly in its bank at ``position`` (0 ..
         bank size - 1)."""
@@ -277,10 +279,9 @@ class Model:
 
     def variable_inertia(self, k: int, y: np.ndarray | None = None) -> tuple[float, float]:
         """(J, dJ/dq) of variable inertia ``k`` in the state ``y``."""
-        y = self.y if y is None else y
-        u = self.vi_ratio[k] * y[self.vi_node[k]] - self.vi_offset[k]
-        j, dj = torsion.hermite(self.vi_values[k], self.vi_slopes[k], u, 2 * math.pi)
-        return j, dj * self.vi_ratio[k]
+        return outputs.variable_inertia(self.y if y is None else y, k, self.vi_node,
+                                        self.vi_ratio, self.vi_offset, self.vi_values,
+                                        self.vi_slopes)
 
     def index(self, name: str) -> int:
         """The degree of freedom named ``name``."""
@@ -302,23 +303,18 @@ class Model:
     def gas_torque(self, node: int) -> float:
         """The excitation's torque on ``node`` (N m): its torque tables there, at the node's
         angle."""
-        y = self.y
-        return sum((torsion.linear(self.tt_tables[k], y[node] - self.tt_offset[k], CYCLE)
-                    for k in range(self.tt_node.size) if self.tt_node[k] == node), 0.0)
+        return outputs.gas_torque(self.y, node, self.tt_node, self.tt_offset, self.tt_tables)
 
     def inertia_torque(self, k: int, acceleration: float) -> float:
         """Inertia torque of variable inertia ``k`` on its node (N m), ``-(J q'' + J' q'^2 / 2)``
         at the node's speed q' and ``acceleration`` q'' (rad/s^2)."""
-        j, dj = self.variable_inertia(k)
-        w = self.y[self.n + self.vi_node[k]]
-        return -(j * acceleration + 0.5 * dj * w * w)
+        return outputs.inertia_torque(self.y, self.n, k, acceleration, *self._variable())
 
     def mass_torque(self, node: int, acceleration: float) -> float:
         """Inertia torque of the engine's oscillating masses on ``node`` (N m): of the variable
         inertias there but the KDF's, at the node's ``acceleration`` (rad/s^2)."""
         kdf = self.kdf.index if self.kdf is not None else -1
-        return sum((self.inertia_torque(k, acceleration) for k in range(self.vi_node.size)
-                    if self.vi_node[k] == node and k != kdf), 0.0)
+        return outputs.mass_torque(self.y, self.n, node, acceleration, kdf, *self._variable())
 
     def compensation_torque(self, acceleration: float) -> float:
         """The KDF's inertia torque on its node (N m) at the node's ``acceleration``
@@ -334,19 +330,12 @@ class Model:
     def spring_torque(self, k: int) -> float:
         """Torque that spring ``k`` carries (N m): elastic at its twist, dissipative at its
         rate of twist."""
-        s, y, n = self.springs[k], self.y, self.n
-        grounded = s.downstream < 0
-        delta = y[s.upstream] - (0.0 if grounded else y[s.downstream])
-        rate = y[n + s.upstream] - (0.0 if grounded else y[n + s.downstream])
-        return float(sum(torsion.spring_torque(self.sp_par[k], delta, rate)))
+        return outputs.spring_torque(self.y, self.n, k, self.sp_i, self.sp_j, self.sp_par)
 
     def dyno_torque(self) -> float:
         """Torque the dynamometer takes from its node (N m): feed-forward of the mean torque
         and PI on the speed error; NaN for another load."""
-        if self.load_mode != torsion.LOAD_DYNO:
-            return math.nan
-        p, y, n = self.load_par, self.y, self.n
-        return p[1] + p[2] * (y[n + self.load_node] - p[0]) + y[2 * n + torsion.DYNO]
+        return outputs.dyno_torque(self.y, self.n, self.load_mode, self.load_node, self.load_par)
 
     def mean_torque(self, load: float) -> float:
         """The excitation's mean torque at the operating speed and ``load`` (0..1, N m)."""

@@ -11,7 +11,7 @@ import numpy as np
 
 from kdf_sim.common.units import CYCLE
 from kdf_sim.common.validation import InputError
-from kdf_sim.dynamics import torsion
+from kdf_sim.dynamics import outputs
 from kdf_sim.dynamics.assembly import GRID, Assembly, Model
 from kdf_sim.models.crankshaft import Crankshaft
 from kdf_sim.models.designs import Design
@@ -261,16 +261,18 @@ def attach_engine(assembly: Assembly, engine: EngineModel, nodes: list[int]) -> 
 class KdfAttachment:
     """The KDF mechanism as a variable inertia on the crankshaft: ``J(chi; e)`` tabulated
     over ``chi = i (phi - beta)`` for eccentricities 0 .. e_max and blended linearly in e.
-    Kept beside it, for the outputs: ``psi - phi``, ``psi'``, ``psi''`` and the rod's lever
-    ``u . D'`` over the same grid."""
+    Kept beside it, for the outputs (``kdf_sim.dynamics.outputs.kdf_outputs``): ``psi - phi``,
+    ``psi'``, ``psi''`` and the rod's lever ``u . D'`` over the same grid, and the
+    mechanism's ratio, phase and flywheel inertia."""
 
-    OUTPUTS = ('psi_minus_phi', 'dpsi', 'ddpsi', 'lever')
+    OUTPUTS = ('psi_minus_phi', 'dpsi', 'ddpsi', 'lever')  # rows outputs.PSI_MINUS_PHI ... LEVER
 
-    def __init__(self, design: Design, index: int, outputs: dict[str, np.ndarray]):
+    def __init__(self, design: Design, index: int, tables: dict[str, np.ndarray]):
         self.design = design
         self.index = index
-        self.bank = outputs  # name -> (BLEND, GRID)
-        self.current = {name: table[0].copy() for name, table in outputs.items()}
+        self.bank = np.array([tables[name] for name in self.OUTPUTS])  # (4, BLEND, GRID)
+        self.current = self.bank[:, 0].copy()  # the tables at the eccentricity set
+        self.parameters = np.array([design.geometry.ratio, 0.0, design.masses.flywheel])
         self.eccentricity = 0.0
         self.phase = 0.0
 
@@ -284,23 +286,12 @@ class KdfAttachment:
             model.blend(self.index, position)
             lower = min(int(position), BLEND - 2)
             frac = position - lower
-            for name, table in self.bank.items():
-                self.current[name] = table[lower] + frac * (table[lower + 1] - table[lower])
+            bank = self.bank
+            self.current[:] = bank[:, lower] + frac * (bank[:, lower + 1] - bank[:, lower])
         self.eccentricity = eccentricity
         self.phase = phase
+        self.parameters[outputs.PHASE] = phase
         model.vi_offset[self.index] = self.design.geometry.ratio * phase
-
-    def outputs(self, phi: float, speed: float,
-                acceleration: float) -> tuple[float, float, float]:
-        """Flywheel angle (rad) and speed (rad/s), and rod force (tension positive, N) at the
-        crank angle ``phi`` (rad), speed (rad/s) and acceleration (rad/s^2)."""
-        chi = self.design.geometry.ratio * (phi - self.phase)
-        value = {name: torsion.linear(table, chi, 2 * math.pi)
-                 for name, table in self.current.items()}
-        psi = phi + value['psi_minus_phi']
-        psi_ddot = value['ddpsi'] * speed ** 2 + value['dpsi'] * acceleration
-        force = -self.design.masses.flywheel * psi_ddot * value['dpsi'] / value['lever']
-        return psi, value['dpsi'] * speed, force
 
 
 def attach_kdf(assembly: Assembly, design: Design, node: int) -> KdfAttachment:
@@ -308,17 +299,17 @@ def attach_kdf(assembly: Assembly, design: Design, node: int) -> KdfAttachment:
     ratio = design.geometry.ratio
     chi = np.linspace(0.0, 2 * math.pi, GRID, endpoint=False)
     values, slopes = [], []
-    outputs = {name: [] for name in KdfAttachment.OUTPUTS}
+    tables = {name: [] for name in KdfAttachment.OUTPUTS}
     for e in np.linspace(0.0, design.eccentricity_max, BLEND):
         d = dynamics(design.geometry, design.masses, e, 0.0, chi / ratio)
         values.append(d.inertia)
         slopes.append(d.dinertia / ratio)  # dJ/dchi
         k = d.kinematics
         u = (k.d - k.c) / np.abs(k.d - k.c)
-        outputs['psi_minus_phi'].append(k.psi - k.phi)
-        outputs['dpsi'].append(k.dpsi)
-        outputs['ddpsi'].append(k.ddpsi)
-        outputs['lever'].append(np.real(np.conj(u) * k.dd))
+        tables['psi_minus_phi'].append(k.psi - k.phi)
+        tables['dpsi'].append(k.dpsi)
+        tables['ddpsi'].append(k.ddpsi)
+        tables['lever'].append(np.real(np.conj(u) * k.dd))
     index = assembly.variable_inertia(node, ratio, np.array(values), np.array(slopes), name='kdf')
-    assembly.kdf = KdfAttachment(design, index, {name: np.array(v) for name, v in outputs.items()})
+    assembly.kdf = KdfAttachment(design, index, {name: np.array(v) for name, v in tables.items()})
     return assembly.kdf

@@ -32,7 +32,8 @@ VALUE_FLAGS = {'-p': 'param', '--param': 'param', '--params-file': 'params_file'
 SWITCHES = {f'--{state}-{what}' for state in ('enable', 'disable')
             for what in ('stdout-logs', 'rosout-logs', 'external-lib-logs')}
 # The nodes of kdf: a parameter file for a graph of several processes may set them all.
-KDF_NODES = ('kdf_sim', 'kdf_control', 'kdf_analysis', 'kdf_replay', 'kdf_run_monitor')
+KDF_NODES = ('kdf_sim', 'kdf_control', 'kdf_analysis', 'kdf_replay', 'kdf_run_monitor',
+             'kdf_foxglove')
 # Parameters every rclpy node has besides its own.
 BUILT_IN = ('use_sim_time', 'start_type_description_service')
 MAX_PARAMS_FILE = 16 * 2 ** 20  # bytes

@@ -45,13 +45,20 @@ PARAMETERS = [
     ParameterSpec('control_rate', 0.0,
                   'Rate of engine_state, actuator_state and /clock (Hz of sim time; a divisor of '
                   'publish_rate); 0 = publish_rate', 0.0, 100000.0, read_only=True),
+    ParameterSpec('joint_states_rate', 0.0,
+                  'Rate of joint_states and drivetrain_torques (Hz of sim time; a divisor of '
+                  'publish_rate: every n-th sample, not filtered); 0 = publish_rate', 0.0,
+                  100000.0, read_only=True),
+    ParameterSpec('block_rate', 100.0,
+                  'Rate of sample_blocks (Hz of sim time: blocks of publish_rate / block_rate '
+                  'samples, rounded); 0 = no blocks', 0.0, 100000.0, read_only=True),
     ParameterSpec('diagnostics_period', 1.0,
                   'Period of the status on /diagnostics (s of sim time)', 0.001, 3600.0,
                   read_only=True),
     ParameterSpec('wait_subscribers', 0.0,
-                  'Start once joint_states and engine_state have this many subscribers each '
-                  '(and 0.5 s more: discovery runs both ways); 0 = at once', 0.0, 100.0,
-                  read_only=True),
+                  'Start once engine_state, and joint_states and sample_blocks together, have '
+                  'this many subscribers (and 0.5 s more: discovery runs both ways); 0 = at once',
+                  0.0, 100.0, read_only=True),
     ParameterSpec('dyno_bandwidth', 1.0, 'Bandwidth of the dynamometer speed control (Hz)',
                   1e-3, 100.0, read_only=True),
     ParameterSpec('engine_gain', 1.0,
