@@ -11,7 +11,7 @@ from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 
-from kdf_analysis.bags.reader import Bag, read_joint_signal, reading
+from kdf_analysis.bags.reader import Bag, read_joint_signal, reading, typed_connections
 from kdf_analysis.orders.joints import FIELDS, JointPick, Unwrap
 from kdf_analysis.orders.tracker import SpeedAngle
 from kdf_sim.common.units import CYCLE
@@ -133,16 +133,7 @@ def read_block_signal(bag: Bag, topic: str, joint: str, field: str,
 def _block_connections(reader, topic):
     """The SampleBlock connections of ``topic`` (the bag's definition of the message, or the
     installed one for a bag without definitions); InputError naming what the bag has."""
-    on_topic = [c for c in reader.connections if c.topic == topic]
-    name = shown(topic, quote=False)
-    if not on_topic:
-        topics = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
-        raise InputError('--topic', f'{name} is not in the bag (topics: '
-                                    f'{shown(topics, 200, quote=False)})')
-    connections = [c for c in on_topic if c.msgtype == SAMPLE_BLOCK]
-    if not connections:
-        raise InputError('--topic', f'{name} holds {shown(on_topic[0].msgtype, quote=False)}, '
-                                    f'not {SAMPLE_BLOCK}')
+    connections = typed_connections(reader, topic, SAMPLE_BLOCK, 'the bag')
     if SAMPLE_BLOCK not in reader.typestore.fielddefs:
         from rosbags.typesys import get_types_from_msg
 

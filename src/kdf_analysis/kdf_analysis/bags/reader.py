@@ -100,16 +100,22 @@ def _checked(t, a, x, topic, pick):
 
 def _joint_connections(reader, bag, topic):
     """The JointState connections of ``topic``; InputError naming --topic if there are none."""
+    return typed_connections(reader, topic, JOINT_STATE, _name(bag))
+
+
+def typed_connections(reader: 'AnyReader', topic: str, msgtype: str, where: str) -> list:
+    """The connections of ``topic`` with messages of ``msgtype``; InputError naming --topic
+    (and the topics ``where``, a bag's name, has) if there are none."""
     on_topic = [c for c in reader.connections if c.topic == topic]
     name = shown(topic, quote=False)
     if not on_topic:
         topics = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
-        raise InputError('--topic', f'{name} is not in {_name(bag)} (topics: '
+        raise InputError('--topic', f'{name} is not in {where} (topics: '
                                     f'{shown(topics, 200, quote=False)})')
-    connections = [c for c in on_topic if c.msgtype == JOINT_STATE]
+    connections = [c for c in on_topic if c.msgtype == msgtype]
     if not connections:
         raise InputError('--topic', f'{name} holds {shown(on_topic[0].msgtype, quote=False)}'
-                                    f', not {JOINT_STATE}')
+                                    f', not {msgtype}')
     return connections
 
 
