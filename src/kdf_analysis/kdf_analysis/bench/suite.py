@@ -2,6 +2,7 @@
 
 Each benchmark returns rows: what was measured, the figure and its unit, the target, and a
 baseline measured in the same run where there is one (with the ratio figure / baseline)."""
+from kdf_analysis.bench.block_graph import bench_block_graph, bench_block_rate_limit
 from kdf_analysis.bench.cluster import bench_cluster
 from kdf_analysis.bench.compute import (
     bench_estimation,
@@ -28,7 +29,8 @@ BENCHMARKS = (bench_transfer, bench_table, bench_orders, bench_order_methods,
               bench_live_orders, bench_order_accuracy, bench_vold_kalman, bench_integrator,
               bench_sweep, bench_crankshaft, bench_project, bench_design, bench_rig,
               bench_estimation, bench_rigdata, bench_rigdata_import, bench_cluster, bench_graph,
-              bench_graph_processes, bench_live_view)
+              bench_graph_processes, bench_block_graph, bench_block_rate_limit,
+              bench_live_view)
 
 
 def names() -> list[str]:
