@@ -112,15 +112,22 @@ class Simulation:
         if channels is None:
             channels = self.state_channels()[:, 0]
         j = len(self.joint_names)
-        _, load = self.profile.at(self.time)
+        crank_angle, speed, load, engine, mean = self.operating_point(channels)
         return Sample(
             time=self.time, joint_names=self.joint_names, joint_positions=tuple(channels[:j]),
             joint_velocities=tuple(channels[j:2 * j]),
-            joint_efforts=tuple(channels[2 * j:3 * j]),
-            crank_angle=float(channels[0]) % CYCLE, speed=channels[j], load=load,
-            engine_torque=channels[2 * j], mean_torque=self.mean_torque(load),
+            joint_efforts=tuple(channels[2 * j:3 * j]), crank_angle=crank_angle, speed=speed,
+            load=load, engine_torque=engine, mean_torque=mean,
             compensation_torque=channels[2 * j + 1], clutch_torque=channels[2 * j + 2],
             load_torque=channels[3 * j], rod_force=channels[3 * j + 1])
+
+    def operating_point(self, channels: np.ndarray) -> tuple[float, float, float, float, float]:
+        """The engine's state in the ``channels`` of the last sample: crank angle in the cycle
+        [0, 4 pi) (rad), speed (rad/s), load (0..1), engine torque and mean torque (N m)."""
+        j = len(self.joint_names)
+        _, load = self.profile.at(self.time)
+        return (float(channels[0]) % CYCLE, float(channels[j]), load, float(channels[2 * j]),
+                self.mean_torque(load))
 
     def state_channels(self) -> np.ndarray:
         """The channels of the state now, as ``advance`` returns those of one sample."""

@@ -96,7 +96,9 @@ class SimNode(Node):
                                   channels=[name for name, _ in channels],
                                   units=[unit for _, unit in channels])
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(ActuatorCommand, 'actuator_command', self._on_command, 100)
+        # Deep: a sim catching up (many chunks in one callback) must not drop the commands
+        # answering them (with 100, a 10-minute soak at 10 kHz on a loaded machine lost 9 %).
+        self.create_subscription(ActuatorCommand, 'actuator_command', self._on_command, 1000)
 
         self.wall = Clock(clock_type=ClockType.STEADY_TIME)
         # Paced a chunk at a time: its samples are due when its last one is.
@@ -204,9 +206,8 @@ class SimNode(Node):
             msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
         self._fill_actuator_state(state)
         self.actuator_pub.publish(state)
-        s = self.simulation.sample(column)
-        engine.crank_angle, engine.speed, engine.load = s.crank_angle, s.speed, s.load
-        engine.engine_torque, engine.mean_torque = s.engine_torque, s.mean_torque
+        (engine.crank_angle, engine.speed, engine.load, engine.engine_torque,
+         engine.mean_torque) = self.simulation.operating_point(column)
         self.engine_pub.publish(engine)
 
     def _publish_block(self, index, block):
