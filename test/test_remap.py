@@ -56,7 +56,9 @@ def test_node_names_and_topics_remap_on_kdf_processes(ros_context, ros_domain, t
         assert spin_until(executor, lambda: states and states[-1].eccentricity
                           == pytest.approx(0.0025, rel=1e-3), timeout=60)
         assert commands[-1].mode == ActuatorCommand.MODE_FIXED
-        assert list(forward[-1].data) == pytest.approx([0.0025, 0.0])
+        # This listener may lag one topic behind another on a loaded machine: waited for too.
+        assert spin_until(executor, lambda: forward and list(forward[-1].data)
+                          == pytest.approx([0.0025, 0.0]), timeout=30)
         assert not unmapped
         assert spin_until(executor, lambda: any(
             said in r.message and r.level == DiagnosticStatus.WARN for r in reports), timeout=30)

@@ -29,10 +29,13 @@ from numba import njit
 # numba's in-process compiler and the object code it caches contract differently, so a
 # process that loads the cache would round unlike one that compiled afresh (4e-16 apart: a
 # live node's estimates then differ from the offline ones). Costs no measurable speed.
-JIT = {'cache': True, 'error_model': 'numpy', 'fastmath': {'reassoc', 'nsz', 'arcp'}}
+# Not cached themselves: only ``window_kernels.track_windows`` is. A caller compiled beside a
+# callee loaded from the cache links that callee's object code instead of optimising it with
+# its own, and rounds differently from a caller compiled with fresh callees.
+JIT = {'error_model': 'numpy', 'fastmath': {'reassoc', 'nsz', 'arcp'}}
 # Window edges are compared with samples and with each other: no contraction into fused
 # multiply-adds, so that ``j * hop + width`` is the same number wherever it is computed.
-EXACT = {'cache': True, 'error_model': 'numpy'}
+EXACT = {'error_model': 'numpy'}
 P_MAX = 28  # terms of the transfer's series: |k h| up to U_MAX to 1e-17
 U_MAX = 0.8 * math.pi  # k h beyond it (0.4 of the sample rate): muted
 

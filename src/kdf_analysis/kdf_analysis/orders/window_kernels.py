@@ -308,7 +308,7 @@ def _work(plan, buffers):
             (buffers[0], buffers[1], buffers[2], buffers[3], buffers[4]))
 
 
-@njit(**EXACT)
+@njit(cache=True, **EXACT)
 def track_windows(t: np.ndarray, theta: np.ndarray, x: np.ndarray, first: int, count: int,
                   previous: float, has_previous: bool, plan: tuple, space: tuple,
                   out: tuple) -> None:
