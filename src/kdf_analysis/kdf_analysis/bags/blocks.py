@@ -11,10 +11,9 @@ from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 
+from kdf_analysis.bags.angles import from_cycle_start, speed_angles, unwrapped
 from kdf_analysis.bags.reader import Bag, read_joint_signal, reading, typed_connections
-from kdf_analysis.orders.joints import FIELDS, JointPick, Unwrap
-from kdf_analysis.orders.tracker import SpeedAngle
-from kdf_sim.common.units import CYCLE
+from kdf_analysis.orders.joints import FIELDS, JointPick
 from kdf_sim.common.validation import InputError, shown
 
 SAMPLE_BLOCK = 'kdf_msgs/msg/SampleBlock'
@@ -147,7 +146,8 @@ def signal_arrays(t: np.ndarray, a: np.ndarray, x: np.ndarray, angle_from_speed:
                   what: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The (time, angle, value) arrays of picked samples in time order, the angle unwrapped
     as the live analysis node unwraps it and counted from the first sample's cycle start (or,
-    with ``angle_from_speed``, the angle joint's velocity integrated from 0); samples whose
+    with ``angle_from_speed``, the angle joint's velocity integrated from 0: the whole-array
+    forms of ``kdf_analysis.bags.angles``, as read_joint_signal takes them); samples whose
     angle or value is NaN or infinite stay as they are and are left out of the unwrapping.
     InputError (``--joint``, naming ``what``) for fewer than two usable samples."""
     usable = int(np.count_nonzero(np.isfinite(a) & np.isfinite(x)))
@@ -157,11 +157,8 @@ def signal_arrays(t: np.ndarray, a: np.ndarray, x: np.ndarray, angle_from_speed:
     order = np.argsort(t, kind='stable')
     t, a, x = t[order], a[order], x[order]
     if angle_from_speed:
-        return t, SpeedAngle().feed(t, a), x
+        return t, speed_angles(t, a), x
     finite = np.isfinite(a)
-    unwrap = Unwrap()
     a = a.copy()
-    a[finite] = [unwrap.unwrap(angle) for angle in a[finite].tolist()]
-    with np.errstate(over='ignore', invalid='ignore'):
-        a = a - CYCLE * np.floor(a[finite][0] / CYCLE)
-    return t, a, x
+    a[finite] = unwrapped(a[finite])
+    return t, from_cycle_start(a), x
