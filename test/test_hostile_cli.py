@@ -44,6 +44,23 @@ def test_each_kind_of_stop_is_one_line_and_its_code(monkeypatch, capsys, config,
     assert capsys.readouterr().err.strip().splitlines() == [line]
 
 
+def test_ctrl_c_inside_compiled_code_exits_130_not_by_the_signal(config, tmp_path):
+    # CI: a Ctrl-C that struck inside an exec of a string (numba compiling) left CPython's
+    # mark of an unhandled KeyboardInterrupt set, and `python -m` (as kdf is started) died by
+    # SIGINT (-2) after the line, instead of exiting 130.
+    (tmp_path / 'interrupted_in_exec.py').write_text(
+        'import sys\n'
+        'from kdf_analysis.app import main as cli, transfer\n'
+        'def command(args, ros):\n'
+        '    exec("raise KeyboardInterrupt")\n'
+        'transfer.main = command\n'
+        f'sys.argv = ["kdf", "transfer", "--config", {str(config)!r}]\n'
+        'sys.exit(cli.main())\n')
+    result = subprocess.run([sys.executable, '-m', 'interrupted_in_exec'], cwd=tmp_path,
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 130 and result.stderr.strip() == 'kdf: interrupted'
+
+
 def test_an_internal_error_names_the_log_that_holds_its_traceback(monkeypatch, capsys, config,
                                                                    tmp_path):
     monkeypatch.setenv('TMPDIR', str(tmp_path))

@@ -98,6 +98,8 @@ def main(argv=None):
     except Terminated:
         return _fail('kdf: stopped (SIGTERM)', 143, process)
     except KeyboardInterrupt:
+        if process:
+            _forget_interrupt()
         return _fail('kdf: interrupted', 130, process)
     except ResourceError as error:
         return _fail(f'kdf: error: {error}', 1, process)
@@ -149,6 +151,14 @@ class Terminated(BaseException):
 
 def _on_sigterm(signum, frame):
     raise Terminated
+
+
+def _forget_interrupt():
+    """Clears CPython's mark of an unhandled Ctrl-C. An ``exec`` of a string that Ctrl-C
+    interrupts (numba and dataclasses compile code so) sets it although kdf handles the
+    KeyboardInterrupt, and the interpreter then kills itself with SIGINT at exit instead of
+    exiting 130; the next ``exec`` of a string clears it."""
+    exec('pass')
 
 
 def _fail(line, code, process):

@@ -156,7 +156,7 @@ class LoadedProject:
                           eccentricity_max=k.eccentricity_max)
         except InputError as error:  # named where the value sits in the file
             head, _, rest = error.field.partition('.')
-            section = 'geometry' if rest in k.geometry.model_fields else 'masses'
+            section = 'geometry' if rest in type(k.geometry).model_fields else 'masses'
             field = {'design': f'kdf.{rest}', 'mechanism': f'kdf.{section}.{rest}' if rest
                      else 'kdf'}.get(head, f'kdf.{error.field}')
             raise InputError(field, error.message) from None
