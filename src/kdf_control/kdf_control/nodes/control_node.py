@@ -13,6 +13,7 @@ messages (a JointState joint's velocity, Float64 topics) and the commands go to 
 forward command controller as well as, or instead of, kdf's ActuatorCommand."""
 import time
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -31,6 +32,7 @@ from kdf_sim.ros.spin import node_main
 MODES = {'off': ActuatorCommand.MODE_OFF, 'fixed': ActuatorCommand.MODE_FIXED,
          'lookup': ActuatorCommand.MODE_LOOKUP, 'fallback': ActuatorCommand.MODE_FALLBACK}
 LEVELS = {Level.OK: OK, Level.WARN: WARN, Level.ERROR: ERROR}
+NO_STAMP = Time()  # the input stamp of a command that answers no input
 TYPE_CHECK_TICKS = 100  # watchdog ticks (1 s) between looks at the types offered on its topics
 
 
@@ -66,7 +68,9 @@ class ControlNode(Node):
                             if config.actuator_command else None)
         self.forward_pub = (self.create_publisher(Float64MultiArray, config.commands_topic, 100)
                             if config.controller else None)
-        self.forward_msg = Float64MultiArray()
+        # One message of each, filled anew per command (rclpy serialises it at publish): a new
+        # message per command cost a third of the callback at 1-10 kHz.
+        self.command_msg, self.forward_msg = ActuatorCommand(), Float64MultiArray()
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # A controller (re)started under a running mechanism takes over from where the actuators
         # stand: its first command waits for the first actuator_state while one is published.
@@ -236,14 +240,15 @@ class ControlNode(Node):
                                                     report.values, stamp=stamp))
 
     def _publish(self, command, input_stamp):
-        msg = ActuatorCommand(mode=MODES[command.mode], eccentricity=command.eccentricity,
-                              phase=command.phase, eccentricity_target=command.eccentricity_target,
-                              phase_target=command.phase_target,
-                              eccentricity_trim=command.eccentricity_trim,
-                              phase_trim=command.phase_trim)
-        msg.header.stamp = self.get_clock().now().to_msg()
-        if input_stamp is not None:
-            msg.input_stamp = input_stamp
+        msg = self.command_msg
+        msg.mode = MODES[command.mode]
+        msg.eccentricity, msg.phase = command.eccentricity, command.phase
+        msg.eccentricity_target, msg.phase_target = (command.eccentricity_target,
+                                                     command.phase_target)
+        msg.eccentricity_trim, msg.phase_trim = command.eccentricity_trim, command.phase_trim
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(
+            self.get_clock().now().nanoseconds, 1_000_000_000)
+        msg.input_stamp = input_stamp if input_stamp is not None else NO_STAMP
         if self.command_pub is not None:
             self.command_pub.publish(msg)
         if self.forward_pub is not None:

@@ -5,6 +5,7 @@ so that no interpolation runs the long way round; inputs outside the grid are cl
 its edges. Tables come from the YAML file of ``kdf table`` or from flat ROS parameters
 (axes plus a row-major grid, one row per speed)."""
 import math
+from bisect import bisect_right
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -95,6 +96,12 @@ class Lookup:
         _within('phase', self.phase, -PHASE, PHASE, 'rad')
         self.phase_period = in_range('table.phase_period', phase_period, *PHASE_PERIOD, 'rad')
         self.design = None  # the mechanism the table was made for, where it is known
+        # ``at`` runs for every engine state (1-10 kHz): plain floats, and the phases as unit
+        # vectors once, cost a tenth of numpy indexing per cell.
+        angle = 2 * math.pi / self.phase_period * self.phase
+        self._axes = (self.speed_rpm.tolist(), self.load.tolist())
+        self._cells = (self.eccentricity.tolist(), np.cos(angle).tolist(),
+                       np.sin(angle).tolist())
 
     @classmethod
     def from_file(cls, path: str | Path) -> 'Lookup':
@@ -141,16 +148,13 @@ class Lookup:
 
     def at(self, speed_rpm: float, load: float) -> tuple[float, float]:
         """(eccentricity in m, phase in rad) at the operating point, clamped to the grid."""
-        i, u = _cell(self.speed_rpm, speed_rpm)
-        j, v = _cell(self.load, load)
-        weights = ((1 - u) * (1 - v), (1 - u) * v, u * (1 - v), u * v)
-        cells = ((i, j), (i, j + 1), (i + 1, j), (i + 1, j + 1))
-        e = sum(w * self.eccentricity[c] for w, c in zip(weights, cells, strict=True))
-        # Phase: the weighted mean of unit vectors on the circle of period phase_period.
-        scale = 2 * math.pi / self.phase_period
-        z = sum(w * np.exp(1j * scale * self.phase[c])
-                for w, c in zip(weights, cells, strict=True))
-        return float(e), float(np.angle(z) / scale)
+        i, u = _cell(self._axes[0], speed_rpm)
+        j, v = _cell(self._axes[1], load)
+        # Bilinear; the phase as the weighted mean of unit vectors on the circle of period
+        # phase_period.
+        e, c, s = ((1 - u) * ((1 - v) * g[i][j] + v * g[i][j + 1])
+                   + u * ((1 - v) * g[i + 1][j] + v * g[i + 1][j + 1]) for g in self._cells)
+        return e, math.atan2(s, c) * self.phase_period / (2 * math.pi)
 
     def full_compensation_speed(self, load: float) -> float | None:
         """The lowest table speed (rpm) at which the table's eccentricity is below e_max at
@@ -162,8 +166,9 @@ class Lookup:
 
 
 def _cell(axis, x):
+    """(i, u): ``x`` clamped to the ``axis`` (a list) lies at ``u`` of [axis[i], axis[i + 1]]."""
     x = min(max(float(x), axis[0]), axis[-1])
-    i = min(int(np.searchsorted(axis, x, side='right')) - 1, axis.size - 2)
+    i = min(bisect_right(axis, x) - 1, len(axis) - 2)
     return i, (x - axis[i]) / (axis[i + 1] - axis[i])
 
 
