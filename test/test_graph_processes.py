@@ -157,12 +157,13 @@ def test_a_node_killed_and_restarted_the_others_keep_running(name, ros_context, 
         processes[name].wait(timeout=20)
         # Judged by sim-time stamps, not by counts or wall time: this listener may lag the graph
         # by a while (on a loaded machine 2.5 s of wall time showed only 1.2 s of sim time), so
-        # it listens until it has seen 2.5 s of sim time pass since the killed node's last output.
+        # it listens until it has seen 2.5 s of sim time pass since the killed node's last output
+        # (CI: 1.3 s of sim time in 20 s of wall time; it returns as soon as it has seen them).
         def last_output():
             if name == 'control':
                 return max(stamp(c, 'input_stamp') for c in commands)
             return stamp(tracks[-1])
-        spin_until(executor, lambda: stamp(states[-1]) - last_output() > 2.5e9, timeout=20)
+        spin_until(executor, lambda: stamp(states[-1]) - last_output() > 2.5e9, timeout=90)
         assert all(p.poll() is None for key, p in processes.items() if key != name)
         last_sample = stamp(states[-1])
         if name == 'control':
