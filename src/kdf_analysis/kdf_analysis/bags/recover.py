@@ -10,6 +10,7 @@ import shutil
 import stat
 import tempfile
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from kdf_analysis.rig.recording import typestore
@@ -65,6 +66,15 @@ def recover(bag: str | Path, out: str | Path,
     for a bag that is no MCAP recording or holds no complete chunk, or an ``out`` that
     exists; ResourceError if the disk fails the new bag (nothing is left of it then)."""
     source = mcap_file(bag)
+    with staged_bag(out) as (staged, target):
+        return _copy(source, staged, progress, target)
+
+
+@contextmanager
+def staged_bag(out: str | Path) -> Iterator[tuple[Path, Path]]:
+    """(where to write the new bag ``out``, ``out`` checked by ``new_bag``): a folder beside
+    ``out`` that becomes ``out`` when the block ends without an exception; nothing is left of
+    it otherwise, also after Ctrl-C or SIGTERM. InputError if ``out`` appeared meanwhile."""
     target = new_bag(out)
     try:
         staging = Path(tempfile.mkdtemp(prefix=f'.{target.name}.', suffix='.partial',
@@ -72,22 +82,16 @@ def recover(bag: str | Path, out: str | Path,
     except OSError as error:
         raise InputError('--out', f'{_name(out)} cannot be created: {error.strerror}') from None
     try:
-        counts = _copy(source, staging / target.name, progress, target)
-        _publish(staging / target.name, target)
-        return counts
-    finally:  # also after Ctrl-C or SIGTERM: no half-written bag left behind
+        yield staging / target.name, target
+        if target.exists() or target.is_symlink():
+            raise InputError('--out', f'{_name(target)} exists: give a new folder')
+        try:
+            os.rename(staging / target.name, target)
+        except OSError as error:  # a folder made there since the check
+            raise InputError('--out', f'{_name(target)} cannot be written: {error.strerror}'
+                             ) from None
+    finally:
         shutil.rmtree(staging, ignore_errors=True)
-
-
-def _publish(bag, target):
-    """Renames the complete ``bag`` to ``target``, which must not have appeared meanwhile."""
-    if target.exists() or target.is_symlink():
-        raise InputError('--out', f'{_name(target)} exists: give a new folder')
-    try:
-        os.rename(bag, target)
-    except OSError as error:  # a folder made there since the check
-        raise InputError('--out', f'{_name(target)} cannot be written: {error.strerror}'
-                         ) from None
 
 
 def _copy(source, out, progress, target):

@@ -13,9 +13,6 @@ the file's channel}), ``kdf.source`` (the file's name and format) and ``kdf.star
 Each MCAP channel's metadata holds ``units`` (JSON {FIELD: unit})."""
 import json
 import math
-import os
-import shutil
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
@@ -35,26 +32,15 @@ def write_bag(recording: Recording, plan: Plan, out: str | Path,
     """Writes ``plan`` into the new bag ``out``; returns {topic: {type, messages}}.
     ``progress(samples done, samples)`` after each chunk. InputError for times a bag cannot
     hold; ResourceError if the disk fails (nothing is left of the bag then)."""
-    from kdf_analysis.bags.recover import new_bag
-    target = new_bag(out)
-    try:
-        staging = Path(tempfile.mkdtemp(prefix=f'.{target.name}.', suffix='.partial',
-                                        dir=target.parent))
-    except OSError as error:
-        raise InputError('--out', f'{name_of(out)} cannot be created: {error.strerror}') from None
-    try:
-        counts = _write(recording, plan, staging / target.name, progress)
-        if target.exists() or target.is_symlink():
-            raise InputError('--out', f'{name_of(target)} exists: give a new folder')
-        os.rename(staging / target.name, target)
-        return counts
-    except OSError as error:
-        if isinstance(error, ResourceError):
-            raise
-        raise ResourceError(f'{name_of(target)}: the bag cannot be written: '
-                            f'{error.strerror or error}') from None
-    finally:  # also after Ctrl-C or SIGTERM: no half-written bag left behind
-        shutil.rmtree(staging, ignore_errors=True)
+    from kdf_analysis.bags.recover import staged_bag
+    with staged_bag(out) as (staged, target):
+        try:
+            return _write(recording, plan, staged, progress)
+        except OSError as error:
+            if isinstance(error, ResourceError):
+                raise
+            raise ResourceError(f'{name_of(target)}: the bag cannot be written: '
+                                f'{error.strerror or error}') from None
 
 
 def _write(recording, plan, bag, progress):
