@@ -9,7 +9,7 @@ import numpy as np
 from kdf_analysis.bench.compute import best_time
 
 # (shape, window revolutions): each over twice its main lobe, half orders resolved.
-SHAPES = (('rectangular', 2), ('hann', 4), ('flattop', 10))
+SHAPES = (('hann', 12), ('rectangular', 2), ('hann', 4), ('flattop', 10))
 ORDERS = {2: [1.5, 3.0], 24: np.arange(0.5, 12.25, 0.5).tolist()}
 # issue 19, measured before the tracker was vectorised (a per-window Python loop)
 BEFORE = {2: 0.39, 24: 0.16}
@@ -109,8 +109,8 @@ def bench_live_orders(quick: bool) -> list[dict]:
 
 
 TRUTH = {1.5: 10 * np.exp(0.3j), 2.0: 4 * np.exp(-1j), 3.0: 3 + 0j}  # run_up's orders
-CHOICES = (('rectangular', 2), ('rectangular', 4), ('rectangular', 8), ('hann', 4), ('hann', 8),
-           ('flattop', 10))
+CHOICES = (('hann', 12), ('rectangular', 2), ('rectangular', 4), ('rectangular', 8), ('hann', 4),
+           ('hann', 8), ('flattop', 10))
 
 
 def bench_order_accuracy(quick: bool) -> list[dict]:
