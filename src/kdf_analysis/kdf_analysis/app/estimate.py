@@ -1,10 +1,22 @@
 """``kdf estimate BAG``: rig parameters fitted to a rig recording (a ``kdf rig`` bag, or the
-rig's signals named by path in any bag)."""
+rig's signals named by path in any bag), from the start the parameter file gives or, with
+--starts, from that and others spread over the parameters' bounds (the fits on processes or a
+Dask cluster)."""
+import contextlib
 import time
 
-from kdf_analysis.app.common import add_project, load_rig, project_of, read_recording, rig_fields
+from kdf_analysis.app.common import (
+    add_project,
+    add_scheduler_option,
+    load_rig,
+    on_scheduler,
+    project_of,
+    read_recording,
+    rig_fields,
+)
 from kdf_analysis.bags.options import add_rig_options, rig_request
 from kdf_sim.common.progress import Progress
+from kdf_sim.common.validation import integer
 
 
 def add_parser(commands):
@@ -32,6 +44,15 @@ def add_parser(commands):
     parser.add_argument('--max-evaluations', type=int, default=60,
                         help='model runs at most, those of the Jacobians included (default 60; '
                              'from the number of parameters + 1 to 10000)')
+    parser.add_argument('--starts', type=int, default=1,
+                        help='fits from this many starts, the best kept: the --params values '
+                             'and others of the --fit parameters spread over their bounds (1 '
+                             'to 1000; default 1)')
+    parser.add_argument('--seed', type=int, default=0,
+                        help='seed of the spread of --starts (0 to 4294967295; default 0)')
+    parser.add_argument('--workers', type=int, default=2,
+                        help='processes for the fits of --starts (1 to 64; default 2)')
+    add_scheduler_option(parser)  # the fits of --starts as tasks of a Dask cluster
     parser.add_argument('--json', action='store_true', help='print the report as one JSON object')
     parser.add_argument('--no-progress', action='store_true',
                         help='do not show progress on stderr')
@@ -80,28 +101,34 @@ def interval(value, digits):
 
 def main(args, ros):
     from kdf_analysis.rig import fit as rig_fit
+    from kdf_analysis.rig.starts import spread_starts
     from kdf_sim.common.outputs import dumps, output_file
     names = list(args.fit)
     budget = rig_fit.check_fit(names, args.max_evaluations)
+    workers = integer('--workers', args.workers, 1, 64)
     rig_request(args)  # the signal options checked before the work
     output_file(args.out, '--out')
     start = load_rig(args.params, project_of(args))
-    rec = read_rig(args, 'kdf estimate', start)
-    bar = Progress('kdf estimate', budget, 'model runs', enabled=not args.no_progress)
-    started = time.monotonic()
-    try:
-        fitted, report = rig_fit.estimate(rec, start, names, budget, bar.update)
-    finally:
-        bar.close()
+    starts = spread_starts(start, names, args.starts, args.seed)
+    # One start fits here, as before --starts; several go through run_jobs, to a cluster too
+    # (whose address is checked, and answers, before the recording is read).
+    with on_scheduler(args) if len(starts) > 1 else contextlib.nullcontext():
+        rec = read_rig(args, 'kdf estimate', start)
+        started = time.monotonic()
+        fitted, report = fit_starts(args, rec, starts, names, budget, workers)
     report.update({'bag': str(args.bag), 'parameter_file': str(args.out),
                    'wall_time_s': time.monotonic() - started})
     estimates = '\n'.join(f'{n}: {v["estimate"]:.6g} ({interval(v, 4)})'
                           for n, v in report['fitted'].items())
-    write_rig(fitted, args.out, f'kdf estimate {args.bag}: fitted {", ".join(names)}\n'
+    best = (f'\nbest of {len(starts)} starts: start {report["best_start"]}'
+            if len(starts) > 1 else '')
+    write_rig(fitted, args.out, f'kdf estimate {args.bag}: fitted {", ".join(names)}{best}\n'
                                 + estimates)
     if args.json:
         print(dumps(report))
         return 0
+    if len(starts) > 1:
+        print_starts(report)
     for name, value in report['fitted'].items():
         print(f"{name:20} {value['estimate']:12.6g}  {interval(value, 5)}  "
               f"(start {value['start']:.5g})")
@@ -114,3 +141,36 @@ def main(args, ros):
         print(f'not identifiable from this recording: {", ".join(unknown)} (the file holds '
               'the values the fit ended at; fit without them, or record more)')
     return 0
+
+
+def fit_starts(args, rec, starts, names, budget, workers):
+    """(fitted, report) of the fit from the one of ``starts``, here, its progress in model
+    runs (as before --starts); of several, the best of their fits on ``workers`` processes
+    (or the cluster in use), their progress in fits, the report listing every start. Each
+    fit of ``budget`` model runs."""
+    from kdf_analysis.rig import fit as rig_fit
+    from kdf_analysis.rig.starts import estimate_starts
+    one = len(starts) == 1
+    bar = Progress('kdf estimate', budget if one else len(starts), 'model runs' if one else 'fits',
+                   enabled=not args.no_progress)
+    try:
+        if one:
+            return rig_fit.estimate(rec, starts[0], names, budget, bar.update)
+        return estimate_starts(rec, starts, names, budget, workers, bar.update)
+    finally:
+        bar.close()
+
+
+def print_starts(report):
+    """One line per start of a multi-start fit: its values and those its fit ended at, the
+    final cost, the model runs and the status (or why it failed); then which was best."""
+    for i, one in enumerate(report['starts']):
+        if 'error' in one:
+            values = ', '.join(f'{n} {v:.5g}' for n, v in one['start'].items())
+            print(f"start {i}: {values}; no fit: {one['error']}")
+            continue
+        values = ', '.join(f'{n} {v:.5g} -> {one["fitted"][n]:.5g}'
+                           for n, v in one['start'].items())
+        print(f"start {i}: {values}; cost {one['cost_final']:.4g} in {one['evaluations']} "
+              f"model runs: {one['status']}")
+    print(f"best: start {report['best_start']} of {len(report['starts'])}")

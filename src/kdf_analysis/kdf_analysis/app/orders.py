@@ -34,13 +34,13 @@ def add_parser(commands):
         'orders', help='offline order tracking of a recorded bag (any rosbag2: a JointState '
                        'signal, or any signal by path)',
         description='Tracks orders of a signal in a rosbag2 (MCAP or sqlite3): by default one '
-                    'joint signal of a JointState topic, the shaft angle that joint\'s position '
-                    '(or --angle-joint), unwrapped and counted from the cycle start; with '
-                    '--signal TOPIC:FIELD any numeric field of any message, the angle from '
-                    '--angle, --angle-from-speed or --angle-from-pulses (another topic and rate '
-                    'too). Writes orders.csv, orders.json, map.png, campbell.png, cuts.png and '
-                    'the map as arrays (order_map.npz, order_map.json) into --out; with --method '
-                    'vold-kalman also the order waveforms (order_waveforms.npz, '
+                    'joint signal of a JointState (or kdf_msgs/SampleBlock) topic, the shaft '
+                    'angle that joint\'s position (or --angle-joint), unwrapped and counted from '
+                    'the cycle start; with --signal TOPIC:FIELD any numeric field of any message, '
+                    'the angle from --angle, --angle-from-speed or --angle-from-pulses (another '
+                    'topic and rate too). Writes orders.csv, orders.json, map.png, campbell.png, '
+                    'cuts.png and the map as arrays (order_map.npz, order_map.json) into --out; '
+                    'with --method vold-kalman also the order waveforms (order_waveforms.npz, '
                     'order_waveforms.csv). Several bags, a folder of bags or a glob are a '
                     'campaign: each bag\'s files in a folder of its own under --out, tracked in '
                     '--workers processes, and campaign.json / campaign.csv beside them.')
@@ -48,9 +48,10 @@ def add_parser(commands):
                         help='the bag folder (or file), a folder of bags, or a glob (quoted)')
     parser.add_argument('more_bags', metavar='BAG', nargs='*', help='more bags: a campaign')
     parser.add_argument('--topic', default=JOINT_DEFAULTS['topic'],
-                        help='JointState topic (default /joint_states)')
+                        help='JointState or SampleBlock topic (default /joint_states)')
     parser.add_argument('--joint', default=JOINT_DEFAULTS['joint'],
-                        help='joint whose signal is tracked (default crankshaft)')
+                        help='joint whose signal is tracked (default crankshaft; in blocks, '
+                             'the channel JOINT/FIELD)')
     parser.add_argument('--field', default=JOINT_DEFAULTS['field'],
                         help='position, velocity or effort (default velocity)')
     parser.add_argument('--angle-joint',
@@ -153,13 +154,13 @@ def signal_request(args):
 
 
 def read_signal(args, request, bar):
-    """(time, angle, value, what was read) of ``args.bag``: the JointState options' signal,
-    or the one ``request`` names by path."""
-    from kdf_analysis.bags.reader import read_joint_signal
+    """(time, angle, value, what was read) of ``args.bag``: the JointState options' signal
+    (of a JointState or a SampleBlock topic), or the one ``request`` names by path."""
+    from kdf_analysis.bags.blocks import read_signal as read_joint_or_block_signal
     from kdf_analysis.bags.signals import order_samples
     if request is None:
-        t, a, x = read_joint_signal(args.bag, args.topic, args.joint, args.field, args.angle_joint,
-                                    bar.update, args.angle_from_speed)
+        t, a, x = read_joint_or_block_signal(args.bag, args.topic, args.joint, args.field,
+                                             args.angle_joint, bar.update, args.angle_from_speed)
         angle = (f"the {'velocity' if args.angle_from_speed else 'position'} of "
                  f'{shown(args.angle_joint or args.joint)}')
         return t, a, x, {'unit': UNITS[args.field], 'angle_description': angle,

@@ -12,7 +12,13 @@ from collections.abc import Callable, Iterator, Sequence
 import numpy as np
 
 from kdf_analysis.bags.angles import from_cycle_start, speed_angles, unwrapped
-from kdf_analysis.bags.reader import Bag, read_joint_signal, reading, typed_connections
+from kdf_analysis.bags.reader import (
+    JOINT_STATE,
+    Bag,
+    read_joint_signal,
+    reading,
+    typed_connections,
+)
 from kdf_analysis.orders.joints import FIELDS, JointPick
 from kdf_sim.common.validation import InputError, shown
 
@@ -81,11 +87,18 @@ def read_signal(bag: Bag, topic: str, joint: str, field: str, angle_joint: str |
                 progress: Callable[[int, int], None] | None = None,
                 angle_from_speed: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``read_block_signal`` if ``topic`` holds SampleBlocks, else ``read_joint_signal``
-    (JointState): the same (time, angle, value) arrays either way."""
+    (JointState): the same (time, angle, value) arrays either way. InputError naming
+    ``--topic`` and both types for a topic of neither."""
     with reading(bag) as reader:
-        blocks = any(c.topic == topic and c.msgtype == SAMPLE_BLOCK for c in reader.connections)
-    read = read_block_signal if blocks else read_joint_signal
-    return read(bag, topic, joint, field, angle_joint, progress, angle_from_speed)
+        types = [c.msgtype for c in reader.connections if c.topic == topic]
+    if SAMPLE_BLOCK in types:
+        return read_block_signal(bag, topic, joint, field, angle_joint, progress,
+                                 angle_from_speed)
+    if types and JOINT_STATE not in types:
+        raise InputError('--topic', f'{shown(topic, quote=False)} holds '
+                                    f'{shown(types[0], quote=False)}, not {JOINT_STATE} or '
+                                    f'{SAMPLE_BLOCK}')
+    return read_joint_signal(bag, topic, joint, field, angle_joint, progress, angle_from_speed)
 
 
 def read_block_signal(bag: Bag, topic: str, joint: str, field: str,
@@ -97,11 +110,12 @@ def read_block_signal(bag: Bag, topic: str, joint: str, field: str,
     same samples: the value the channel ``joint/field``, the angle the channel
     ``angle_joint/position`` (default: ``joint``), or with ``angle_from_speed``
     ``angle_joint/velocity`` integrated. ``progress(done, total)`` every 200 blocks.
-    InputError for anything the bag lacks (field ``--topic`` or ``--joint``)."""
+    InputError for anything the bag lacks (field ``--topic`` or ``--joint``: the channels it
+    asks for and those the blocks have)."""
     if field not in FIELDS:
         raise InputError('--field', f'{shown(field)} is not one of {", ".join(FIELDS)}')
     pick = BlockSamples(JointPick(joint, field, angle_joint or '', angle_from_speed))
-    parts, missing = [], 0
+    parts, missing, held = [], 0, set()
     with reading(bag) as reader:
         connections = _block_connections(reader, topic)
         total = sum(c.msgcount for c in connections) or 1
@@ -111,6 +125,7 @@ def read_block_signal(bag: Bag, topic: str, joint: str, field: str,
             picked = pick.picked(msg.channels, msg.count, msg.samples)
             if picked is None:
                 missing += 1
+                held.update(msg.channels)
             else:
                 stamp = msg.header.stamp.sec * NANOSECONDS + msg.header.stamp.nanosec
                 parts.append((block_stamps_ns(stamp, msg.sample_period, msg.count), *picked))
@@ -119,9 +134,11 @@ def read_block_signal(bag: Bag, topic: str, joint: str, field: str,
         if progress:
             progress(total, total)
     if not parts:
+        have = ', '.join(sorted(held)) or 'none'
         raise InputError('--joint', f'{shown(topic, quote=False)}: no block has the channels '
                                     f'{shown(pick.channels[0])} and {shown(pick.channels[1])} '
-                                    f'({missing} blocks)')
+                                    f'({missing} blocks; their channels: '
+                                    f'{shown(have, 200, quote=False)})')
     t_ns, x, a = (np.concatenate(column) for column in zip(*parts, strict=True))
     sec, nanosec = np.divmod(t_ns, NANOSECONDS)
     # Seconds as read_joint_signal makes them of a JointState's stamp (a block's stamp 0 is

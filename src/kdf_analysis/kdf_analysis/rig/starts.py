@@ -11,15 +11,20 @@ from kdf_sim.common.batch import run_jobs
 from kdf_sim.common.validation import InputError, integer
 from kdf_sim.rig import model as R
 
+MAX_STARTS = 1000  # hours of fits on one machine: more is a cluster's campaign, not a fit
+MAX_SEED = 2 ** 32 - 1  # as kdf design's --seed
+
 
 def spread_starts(start: R.RigParameters, names: Sequence[str], count: int,
                   seed: int = 0) -> list[R.RigParameters]:
     """``start`` and ``count - 1`` others whose ``names`` are spread over ``R.BOUNDS`` (a
-    scrambled Halton sequence of ``seed``; log-uniform over a bound that spans decades)."""
-    from scipy.stats import qmc
-    count = integer('starts', count, 1, 1000)
+    scrambled Halton sequence of ``seed``; log-uniform over a bound that spans decades).
+    InputError (``--starts``, ``--seed``) for a count or seed outside its range."""
+    count = integer('--starts', count, 1, MAX_STARTS)
+    seed = integer('--seed', seed, 0, MAX_SEED)
     if count == 1:
         return [start]
+    from scipy.stats import qmc
     low, high = (np.array([R.BOUNDS[n][i] for n in names]) for i in (0, 1))
     decades = (low > 0) & (high > 10 * low)
     u = qmc.Halton(len(names), scramble=True, seed=seed).random(count - 1)
@@ -35,9 +40,10 @@ def estimate_starts(rec: fit.Recording, starts: Sequence[R.RigParameters], names
     """``estimate`` from each of ``starts``, the fits independent (``run_jobs``: on
     ``workers`` processes, or the Dask cluster in use), each of ``max_evaluations`` model runs;
     ``progress(fits done, fits)``. Returns the fit of least final cost (the first of equal
-    ones) with its report, which lists every start's values, cost, runs and status (or why
-    it failed) under ``starts``. A start whose model diverges is left out; InputError if
-    every one does."""
+    ones) with its report, which lists every start's values, the values its fit ended at,
+    its cost, runs and status (or why it failed) under ``starts``, and the index of the best
+    as ``best_start``. A start whose model diverges is left out; InputError if every one
+    does."""
     names = list(names)
     fit.check_fit(names, max_evaluations)
     if not starts:
@@ -52,7 +58,8 @@ def estimate_starts(rec: fit.Recording, starts: Sequence[R.RigParameters], names
     report['starts'] = [
         {'start': {n: float(getattr(start, n)) for n in names},
          **({'error': str(one)} if isinstance(one, InputError) else
-            {k: one[1][k] for k in ('cost_final', 'evaluations', 'status')})}
+            {'fitted': {n: float(getattr(one[0], n)) for n in names},
+             **{k: one[1][k] for k in ('cost_final', 'evaluations', 'status')}})}
         for start, one in zip(starts, fits, strict=True)]
     report['best_start'] = best
     return fitted, report
