@@ -264,9 +264,9 @@ def long(n):
 
 
 @pytest.mark.parametrize('args, field', [
-    (['--hop-angle', '1e-9'], '--hop-angle: must be in [0.1, 12.5664] rad'),
+    (['--hop-angle', '1e-9'], '--hop-angle: must be in [0.1, 75.3982] rad'),  # the window's
     (['--hop-angle', '0'], '--hop-angle: must be in'),
-    (['--hop-angle', '20'], '--hop-angle: must be in [0.1, 12.5664] rad, got 20'),
+    (['--hop-angle', '80'], '--hop-angle: must be in [0.1, 75.3982] rad, got 80'),
     (['--hop-angle', 'nan'], '--hop-angle: must be finite'),
     (['--window-angle', '1e-9'], '--window-angle: must be in [0.1, 1000] rad'),
     (['--window-angle', '1e300'], '--window-angle: must be in [0.1, 1000] rad'),
@@ -529,14 +529,14 @@ def alternating_extremes(path):
 def test_an_estimate_beyond_floating_point_is_null_in_json_and_empty_in_csv(capsys, tmp_path):
     bag = alternating_extremes(tmp_path / 'bag')
     out = tmp_path / 'out'
+    short = ['--window', 'rectangular', '--window-revs', '2', '--hop-angle', str(4 * math.pi)]
     code, stdout, err = kdf(capsys, 'orders', bag, '--no-progress', '--out', out, '--json',
-                            '--hop-angle', str(4 * math.pi))
+                            *short)
     assert code == 0 and 'Warning' not in err, err
     result = strict_json(stdout)
     assert None in result['orders'][0]['amplitude']
     assert ',,' in (out / 'orders.csv').read_text()
-    code, stdout, err = kdf(capsys, 'orders', bag, '--no-progress', '--out', out,
-                            '--hop-angle', str(4 * math.pi))
+    code, stdout, err = kdf(capsys, 'orders', bag, '--no-progress', '--out', out, *short)
     assert code == 0 and 'order 1.5: amplitude not finite' in stdout, stdout
 
 

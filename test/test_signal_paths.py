@@ -287,7 +287,8 @@ def test_orders_of_a_wrench_and_an_encoder_on_another_topic_are_the_truth(capsys
     result = orders(capsys, bag, tmp_path, '--signal', '/flange:wrench.torque.z', '--angle',
                     '/encoder:position[crankshaft]')
     assert result['time_source'] == result['angle_time_source'] == 'header.stamp'
-    assert result['windows'] > 80 and 1150 < min(result['orders'][0]['speed_rpm'])
+    # The whole record: 77 windows of the default 12 revolutions, a revolution apart.
+    assert result['windows'] > 70 and 1150 < min(result['orders'][0]['speed_rpm'])
     # The README's accuracy of the tracker on a tone (bias below 5e-4 in amplitude and
     # phase): the encoder at a fifth of the torque's rate, put on the torque's stamps.
     for order, (amplitude, phase) in errors(result, TRUTH).items():

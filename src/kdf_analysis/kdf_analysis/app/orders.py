@@ -14,8 +14,8 @@ from kdf_sim.common.units import REVOLUTION, RPM
 from kdf_sim.common.validation import InputError, in_range, integer, shown
 
 UNITS = {'position': 'rad', 'velocity': 'rad/s', 'effort': 'N m'}
-DEFAULT_WINDOW = 'rectangular'  # and DEFAULT_REVS: from the run-up accuracy (README)
-DEFAULT_REVS = 2.0
+DEFAULT_WINDOW = 'hann'  # and DEFAULT_REVS: from the run-up accuracy against the peer (README)
+DEFAULT_REVS = 12.0
 FILES = ('orders.csv', 'orders.json', 'map.png', 'campbell.png', 'cuts.png', 'order_map.npz',
          'order_map.json')
 WINDOWS = ('rectangular', 'hann', 'flattop')

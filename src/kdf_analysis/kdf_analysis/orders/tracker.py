@@ -35,7 +35,7 @@ CHUNK = 16_384  # samples of one offline batch: its arrays stay in the caches (t
 @dataclass(slots=True)
 class OrderEstimate:
     """Orders of one window. ``time`` (s), ``angle`` (rad) and ``speed`` (rad/s) are those
-    the estimate is valid for: the window centre and the mean speed over the window."""
+    the estimate is valid for: the window centre and the speed there."""
     time: float
     angle: float
     speed: float

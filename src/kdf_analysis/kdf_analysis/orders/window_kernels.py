@@ -343,9 +343,16 @@ def track_windows(t: np.ndarray, theta: np.ndarray, x: np.ndarray, first: int, c
         mean = edge[5] * edge[0]
         middle = 0.5 * (s + e)
         i = left[p] + np.searchsorted(theta[left[p]:left[q] + 1], middle, side='left')
-        duration = _time_at(theta, t, e, left[q]) - _time_at(theta, t, s, left[p])
-        rows[0, w], rows[1, w] = _time_at(theta, t, middle, i), middle
-        rows[2, w] = width / duration if duration > 0.0 else np.nan
+        start, end = _time_at(theta, t, s, left[p]), _time_at(theta, t, e, left[q])
+        mid = _time_at(theta, t, middle, i)
+        duration, a, b = end - start, mid - start, end - mid
+        rows[0, w], rows[1, w] = mid, middle
+        # The speed at the window's middle, where the estimate stands: the slope there of the
+        # parabola through the angle at the start, middle and end (exact at a constant
+        # acceleration; the mean speed, width / duration, lags it: by 0.6 % over 12 revolutions
+        # of a 600 rpm/s run-up).
+        rows[2, w] = (0.5 * width * (a * a + b * b) / (a * b * duration) if a > 0.0 and b > 0.0
+                      else np.nan)
         rows[3, w], rows[4, w] = duration, mean
         if known:
             geometry = (s, e, ia, ib, left[p], right[q], 2 * p + 1, 2 * q)
