@@ -159,11 +159,12 @@ def test_a_node_killed_and_restarted_the_others_keep_running(name, ros_context, 
         # by a while (on a loaded machine 2.5 s of wall time showed only 1.2 s of sim time), so
         # it listens until it has seen 2.5 s of sim time pass since the killed node's last output
         # (CI: 1.3 s of sim time in 20 s of wall time; it returns as soon as it has seen them).
-        def last_output():
-            if name == 'control':
-                return max(stamp(c, 'input_stamp') for c in commands)
-            return stamp(tracks[-1])
-        spin_until(executor, lambda: stamp(states[-1]) - last_output() > 2.5e9, timeout=90)
+        # Nothing comes from the killed node any more: its last output is known once (the
+        # predicate runs after every message: a scan of every command each time was quadratic
+        # and made this listener itself the one that lagged).
+        last_output = (max(stamp(c, 'input_stamp') for c in commands) if name == 'control'
+                       else stamp(tracks[-1]))
+        spin_until(executor, lambda: stamp(states[-1]) - last_output > 2.5e9, timeout=90)
         assert all(p.poll() is None for key, p in processes.items() if key != name)
         last_sample = stamp(states[-1])
         if name == 'control':
@@ -179,10 +180,12 @@ def test_a_node_killed_and_restarted_the_others_keep_running(name, ros_context, 
             assert len(fresh) > 1000 and all(c.mode == ActuatorCommand.MODE_FIXED for c in fresh)
         processes[name] = start_kdf(args[name], ros_domain, tmp_path)
         if name == 'control':
-            def answered_after():
-                return [c for c in commands[-1000:] if stamp(c, 'input_stamp') > last_sample]
-            assert spin_until(executor, lambda: len(answered_after()) > 500
-                              and commands[-1].mode == ActuatorCommand.MODE_FIXED, timeout=60)
+            # 500 samples after the last one seen answered (waited for by the count of new
+            # commands, cheap after every message; then checked once by their stamps).
+            before = len(commands)
+            assert spin_until(executor, lambda: len(commands) - before > 500
+                              and commands[-1].mode == ActuatorCommand.MODE_FIXED, timeout=90)
+            assert sum(stamp(c, 'input_stamp') > last_sample for c in commands) > 500
             # It took over from where the actuators stood: no dip of the eccentricity (from
             # e = 0 it would take 0.25 s at the rate limit to come back).
             assert min(s.eccentricity for s in states if stamp(s) > last_sample) > 0.0024

@@ -9,6 +9,7 @@
 
   <!-- What the modules import (test/test_package_xml.py checks it): ROS packages, -->
   <!-- then Python libraries by rosdep key (the -pip ones of kdf: tools/rosdep.yaml). -->
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>kdf_msgs</exec_depend>
   <exec_depend>kdf_sim</exec_depend>
