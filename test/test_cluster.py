@@ -128,7 +128,15 @@ def _orders_job(job):
 
 
 def same_arrays(a, b):
-    return a.keys() == b.keys() and all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
+    # Within 1e-12 of each array's largest value: numba's cached object code of the order
+    # kernels (which a worker loads) and a fresh compile (of the first process on a machine)
+    # may round a few sums differently under the kernels' reassociation (measured up to
+    # 1.3e-15 rad); processes that load the same code agree bit for bit.
+    def close(x, y):
+        scale = np.nanmax(np.abs(y)) if np.isfinite(y).any() else 0.0
+        return x.shape == y.shape and np.allclose(x, y, rtol=0.0, atol=1e-12 * scale,
+                                                  equal_nan=True)
+    return a.keys() == b.keys() and all(close(a[k], b[k]) for k in a)
 
 
 @pytest.fixture(scope='module')

@@ -1,6 +1,7 @@
-"""The order tracker's amplitudes and phases carry no interpolation loss: against the closed
-form of linear interpolation's transfer (sinc^2), an independent quadrature of the tone
-through the same samples, and pure tones up to 0.2 of the sample rate, stamps uniform or not."""
+"""The order tracker's amplitudes and phases carry no interpolation loss and no image of the
+tone's conjugate: against the closed form of linear interpolation's transfer (sinc^2), an
+independent quadrature of the tone and of its conjugate through the same samples, and pure
+tones up to 0.2 of the sample rate, stamps uniform, jittered or of a run-up."""
 import math
 
 import numpy as np
@@ -37,56 +38,81 @@ def test_the_gain_is_sinc_squared_for_uniform_samples(window):
                                                            result['gain'].shape), abs=1e-12)
 
 
-def quadrature_gain(theta, k, start, width, window):
-    """What a unit tone exp(i k theta), sampled at ``theta`` and taken as linear between its
-    samples, gives through the window: 10-point Gauss-Legendre on each piece between samples
-    (independent of the tracker)."""
+def _pieces(theta, start, width):
+    """10-point Gauss-Legendre nodes and weights on each piece between samples of
+    [start, start + width]."""
     knots = np.concatenate([[start], theta[(theta > start) & (theta < start + width)],
                             [start + width]])
     nodes, weights = np.polynomial.legendre.leggauss(10)
     middle, half = 0.5 * (knots[1:] + knots[:-1]), 0.5 * np.diff(knots)
-    dense = (middle[:, None] + half[:, None] * nodes).ravel()
-    weight = (half[:, None] * weights).ravel()
-    tone = (np.interp(dense, theta, np.cos(k * theta))
-            + 1j * np.interp(dense, theta, np.sin(k * theta)))
+    return (middle[:, None] + half[:, None] * nodes).ravel(), (half[:, None] * weights).ravel()
+
+
+def quadrature_gain(theta, k, start, width, window, sign=1, hop=2 * math.pi):
+    """What a unit tone exp(i sign k theta), sampled at ``theta`` and taken as linear between
+    its samples, gives at order k through the window, less the line the tracker removes (the
+    tone's mean over the window and the trend from the mean of the window a hop before), by
+    quadrature (independent of the tracker)."""
+    def tone(at):
+        return (np.interp(at, theta, np.cos(k * theta))
+                + 1j * sign * np.interp(at, theta, np.sin(k * theta)))
+    dense, weight = _pieces(theta, start, width)
+    before, weight_before = _pieces(theta, start - hop, width)
+    mean = np.sum(weight * tone(dense)) / width
+    trend = (mean - np.sum(weight_before * tone(before)) / width) / hop
+    line = mean + trend * (dense - start - 0.5 * width)
     w = window_weight(window, (dense - start) / width)
-    return np.sum(weight * w * tone * np.exp(-1j * k * dense)) / np.sum(weight * w)
+    return (np.sum(weight * w * (tone(dense) - line) * np.exp(-1j * k * dense))
+            / np.sum(weight * w))
 
 
 @pytest.mark.parametrize('window', list(WINDOWS))
-def test_the_gain_of_uneven_stamps_is_that_of_the_same_segments(window):
+def test_the_gains_of_uneven_stamps_are_those_of_the_same_segments(window):
+    # G (the tone) and H (its conjugate, the image an uneven sampling and a window over no
+    # whole number of its periods pass to order k): order 1.3 spans no whole number of
+    # periods of a window.
     t, theta = record(2000.0, 1.0, jitter=0.4)
     revs = {'rectangular': 2, 'hann': 4, 'flattop': 10}[window]
     width = revs * 2 * math.pi
-    result = track_arrays(t, theta, np.cos(3 * theta), [3.0, 12.0], width, 2 * math.pi,
+    orders = (3.0, 12.0, 1.3)
+    result = track_arrays(t, theta, np.cos(3 * theta), orders, width, 2 * math.pi,
                           window=window)
     for w in (0, len(result['time']) // 2):
         start = result['angle'][w] - width / 2
-        for j, k in enumerate((3.0, 12.0)):
+        for j, k in enumerate(orders):
             assert result['gain'][w, j] == pytest.approx(
                 quadrature_gain(theta, k, start, width, window), abs=1e-11)
+            image = quadrature_gain(theta, k, start, width, window, sign=-1)
+            assert result['image'][w, j] == pytest.approx(image, abs=1e-11)
+            assert abs(image) > 1e-5  # there is an image to correct
 
 
-CASES = [(0.05, 0.0, 0.0), (0.1, 0.0, 0.0), (0.2, 0.0, 0.0), (0.05, 1e-3, 0.0), (0.1, 1e-3, 0.0),
-         (0.2, 1e-3, 0.0), (0.05, 0.0, 0.125), (0.1, 0.0, 0.125)]
+# Stamps: uniform, jittered by 0.1 % and 2 % of a period, and run-ups 2000 -> 3000 rpm in 4 s
+# (250 rpm/s) and 2000 -> 4000 rpm in 1 s (2000 rpm/s) with the exact angle; (jitter, rise of
+# the speed per second as a fraction of 2000 rpm, seconds).
+STAMPS = {'uniform': (0.0, 0.0, 4.0), 'jitter 0.1 %': (1e-3, 0.0, 4.0),
+          'jitter 2 %': (2e-2, 0.0, 4.0), '250 rpm/s': (0.0, 0.125, 4.0),
+          '2000 rpm/s': (0.0, 1.0, 1.0)}
 
 
 @pytest.mark.parametrize('window', list(WINDOWS))
-@pytest.mark.parametrize('fraction, jitter, rise', CASES)
-def test_a_tone_up_to_a_fifth_of_the_sample_rate_has_no_bias(window, fraction, jitter, rise):
-    # Order 3 at 2000 rpm is 100 Hz: the sample rate sets the tone's fraction of it. Uncorrected,
-    # linear interpolation loses (pi f / fs)^2 / 3: 13 % at 0.2. Stamps jittered by 0.1 % of a
-    # period, or a run-up 2000 -> 3000 rpm in 4 s (uneven angle steps): the tone's image (its
-    # conjugate through the uneven segments) is left uncorrected, about 3 d (pi f / fs)^2 / 3
-    # for a relative change d of the steps over a window (9e-4 at 0.2 for this run-up, which
-    # is why it stops at 0.1).
-    t, theta = record(100.0 / fraction, 4.0, jitter, rise=rise)
+@pytest.mark.parametrize('stamps', list(STAMPS))
+@pytest.mark.parametrize('fraction', [0.05, 0.1, 0.2])
+def test_a_tone_up_to_a_fifth_of_the_sample_rate_has_no_bias(window, stamps, fraction):
+    # Order 3, at ``fraction`` of the sample rate at the fastest (uncorrected, linear
+    # interpolation loses (pi f / fs)^2 / 3: 13 % at 0.2; the tone's image through uneven
+    # steps, about 3 d (pi f / fs)^2 / 3 for a relative change d of the steps over a window,
+    # was 2.6e-3 at 0.2 with a 2 % jitter): against the tone's own amplitude and phase, every
+    # window. The issue asks 5e-4; both are corrected exactly, to rounding.
+    jitter, rise, seconds = STAMPS[stamps]
+    fastest = 3.0 * SPEED * (1.0 + rise * seconds) / (2 * math.pi)  # Hz
+    t, theta = record(fastest / fraction, seconds, jitter, rise=rise)
     value = 5.0 + 1.3 * np.cos(3.0 * theta - 1.1)
     revs = {'rectangular': 2, 'hann': 4, 'flattop': 10}[window]
     result = track_arrays(t, theta, value, [3.0], revs * 2 * math.pi, 2 * math.pi, window=window)
     assert len(result['time']) > 10
-    assert np.max(np.abs(result['amplitudes'][:, 0] / 1.3 - 1)) < 5e-4
-    assert np.max(np.abs(np.angle(np.exp(1j * (result['phases'][:, 0] + 1.1))))) < 5e-4
+    assert np.max(np.abs(result['amplitudes'][:, 0] / 1.3 - 1)) < 1e-9
+    assert np.max(np.abs(np.angle(np.exp(1j * (result['phases'][:, 0] + 1.1))))) < 1e-9
 
 
 def test_orders_beyond_0_4_of_the_sample_rate_are_muted_not_aliased():

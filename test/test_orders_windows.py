@@ -64,6 +64,23 @@ def test_the_scatter_in_noise_is_the_bound_times_the_noise_bandwidth(window):
     assert abs(np.mean(errors)) < 3 * bound / math.sqrt(len(errors))
 
 
+@pytest.mark.parametrize('window', list(WINDOWS))
+@pytest.mark.parametrize('order', [1.33, 4.71])
+def test_a_tone_between_window_harmonics_is_exact(window, order):
+    # These orders span no whole number of periods over a window: the tone's conjugate leaks
+    # through the window and the tone's mean over it is not zero (the line the tracker
+    # removes takes some of the tone). Both are in what the unit tone and its conjugate give,
+    # from which a real tone is solved exactly (uncorrected: 7 % and 0.9 % off with the
+    # rectangular window).
+    revs = 2 * main_lobe(window)
+    t, theta, x = stationary(lambda th: 1.3 * np.cos(order * th - 1.1), seconds=1.0,
+                             rate=5000.0)
+    result = track_arrays(t, theta, x, [order], revs * 2 * math.pi, 2 * math.pi, window=window)
+    assert len(result['time']) >= 5
+    assert result['amplitudes'][:, 0] == pytest.approx(1.3, rel=1e-10)
+    assert np.abs(np.angle(np.exp(1j * (result['phases'][:, 0] + 1.1)))).max() < 1e-10
+
+
 def test_orders_in_the_mean_s_main_lobe_are_refused():
     with pytest.raises(InputError, match='main lobe'):
         OrderTracker([0.5, 1.5], 4 * math.pi, window='hann')  # Hann over 2 rev: lobe to 1

@@ -15,12 +15,12 @@ sum of
 - window: the bias of the ideal continuous window (the same edges and trend removal) on
   the noise-free truth, by dense quadrature: the averaging over its width of an order that
   changes (a step, a resonance) and the leakage of changing neighbours;
-- interpolation: the tracker corrects what a signal taken as linear between samples loses
-  (``(k w dt)^2 / 12``, ``w dt`` rad apart) exactly for a tone; what is left is the image of
-  the tone through uneven steps, about ``3 d (k w dt)^2 / 12`` for a relative change ``d`` of
-  the steps over the window (a run-up);
 - encoder: ``|c| k^2 e^2 / 2``, what angle errors of rms ``e`` take from an order; they
   also count as noise, ``s^2 + e^2 sum_m m^2 |c_m|^2 / 2``.
+
+There is no term for the interpolation: the tracker corrects what a signal taken as linear
+between samples loses (``(k w dt)^2 / 12`` at ``w dt`` rad apart) and the image of the tone's
+conjugate through uneven steps, both exactly for a tone.
 """
 import math
 from collections.abc import Callable
@@ -224,7 +224,6 @@ def evaluate(record: Record, window: float = WINDOW, hop: float = HOP,
     estimates = track(record.time, record.angle, record.value, record.orders, window, hop,
                       window=shape)
     orders = np.asarray(record.orders)
-    speed = np.gradient(record.angle, record.time)
     rows = []
     for e in estimates:
         true = record.truth(np.array([e.angle]))[:, 0]
@@ -233,10 +232,7 @@ def evaluate(record: Record, window: float = WINDOW, hop: float = HOP,
         noise2 = (record.noise_sd ** 2
                   + record.angle_error_sd ** 2 * np.sum(orders ** 2 * np.abs(true) ** 2) / 2)
         sigma = math.sqrt(2.0 * noise2 / (last - first) * noise_bandwidth(shape))
-        fastest = float(np.max(speed[first:last + 1]))
-        change = 1.0 - float(np.min(speed[first:last + 1])) / fastest
         bias = (np.abs(ideal_window(record, e.angle, window, hop, shape) - true)
-                + np.abs(true) * 3 * change * (orders * fastest / SAMPLE_RATE) ** 2 / 12
                 + np.abs(true) * orders ** 2 * record.angle_error_sd ** 2 / 2)
         estimate = e.amplitudes * np.exp(1j * e.phases)
         rows.append((e, true, estimate, sigma, bias))

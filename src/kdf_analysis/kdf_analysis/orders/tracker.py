@@ -5,7 +5,8 @@ The signal is taken as piecewise linear between its samples, and each window's F
 coefficients are integrated exactly over shaft angle from the window's exact start to its
 exact end, weighted by a window shape (rectangular, Hann or flat top:
 ``kdf_analysis.orders.windows``) and corrected by what a unit tone would give through the
-same samples (``kdf_analysis.orders.batch``): no interpolation loss, whatever the stamps. The
+same samples, and by what its conjugate gives there (``kdf_analysis.orders.batch``): no
+interpolation loss and no image of the conjugate, whatever the stamps. The
 component of order k is ``amplitude * cos(k * angle + phase)`` with ``angle`` the unwrapped
 shaft angle (rad).
 
@@ -101,7 +102,8 @@ class OrderTracker:
         self._index = None  # of the next window: it starts at index * hop_angle
         self._end = math.inf  # the angle that completes it
         self._last = (-math.inf, -math.inf)  # time and angle of the last sample
-        self._previous = None  # (index, mean) of the last window, for the trend
+        # (index, (mean, its unit tones' means)) of the last window, for the trend
+        self._previous = None
 
     def feed(self, time: ArrayLike, angle: ArrayLike, value: ArrayLike) -> list[OrderEstimate]:
         """Adds samples (scalars or arrays of equal length); returns the estimates of the
@@ -147,22 +149,22 @@ class OrderTracker:
             previous = self._previous[1]
         t, a, x = (np.frombuffer(v) for v in (self._t, self._a, self._x))
         try:
-            rows, _, _, per_order = batch.run(t, a, x, index, count, self.plan, previous,
-                                              self._workspace)
+            rows, _, _, _, means, per_order = batch.run(t, a, x, index, count, self.plan,
+                                                        previous, self._workspace)
             # Keep the samples from the last one at or before the next window's start.
             first = max(0, int(np.searchsorted(a, (index + count) * hop, side='right')) - 1)
         finally:
             del t, a, x  # the buffers may grow again only without views of them
-        self._previous = (index + count - 1, float(rows[4, -1]))
+        self._previous = (index + count - 1, (float(rows[-1, 4]), means))
         self._index = index + count
         self._end = self._index * hop + width
         for buffer in (self._t, self._a, self._x):
             del buffer[:first]
         found = []
         for w in range(0 if previous is not None else 1, count):
-            time, angle, speed, duration, _, level = rows[:, w].tolist()
+            time, angle, speed, duration, _, level = rows[w].tolist()
             found.append(OrderEstimate(time, angle, speed, width, duration, self.orders,
-                                       *per_order[:, w], level))
+                                       *per_order[w], level))
         return found
 
 
@@ -229,21 +231,25 @@ def track_arrays(time: np.ndarray, angle: np.ndarray, value: np.ndarray,
     parts, total, done = [], len(time), 0
     for t, a, x in stretches(time, angle, value, plan.width):
         if t.size and a[-1] >= math.ceil(a[0] / plan.hop) * plan.hop + plan.width:
-            parts.extend(_stretch(t, a, x, plan, chunk, progress, done, total))
+            parts.append(_stretch(t, a, x, plan, chunk, progress, done, total))
         done += t.size
     if progress:
         progress(total, total)
     keys = ('index', 'time', 'angle', 'speed', 'duration', 'mean', 'coefficients', 'amplitudes',
-            'phases', 'gain', 'amplitude_uncertainties', 'phase_uncertainties', 'overall_level')
+            'phases', 'gain', 'image', 'amplitude_uncertainties', 'phase_uncertainties',
+            'overall_level')
     if not parts:
         return {'plan': plan, **{k: np.zeros((0, plan.orders.size) if k in (
-            'coefficients', 'amplitudes', 'phases', 'gain', 'amplitude_uncertainties',
+            'coefficients', 'amplitudes', 'phases', 'gain', 'image', 'amplitude_uncertainties',
             'phase_uncertainties') else 0) for k in keys}}
+    if len(parts) == 1:
+        return {'plan': plan, **{k: parts[0][k] for k in keys}}
     return {'plan': plan, **{k: np.concatenate([p[k] for p in parts]) for k in keys}}
 
 
 def _stretch(t, a, x, plan, chunk, progress, done, total):
-    """The estimates of one run without restarts, in batches of about ``chunk`` samples."""
+    """The estimates of one run without restarts, in batches of about ``chunk`` samples, into
+    arrays made once (no new large arrays per batch, no copies)."""
     first = math.ceil(a[0] / plan.hop)
     last = math.floor((a[-1] - plan.width) / plan.hop)
     while (last + 1) * plan.hop + plan.width <= a[-1]:
@@ -255,20 +261,19 @@ def _stretch(t, a, x, plan, chunk, progress, done, total):
     # between batches) however long the windows are against the hop.
     per_hop = max(1.0, (t.size - 1) * plan.hop / max(a[-1] - a[0], 1e-300))
     step = max(1, int(chunk / per_hop / max(1.0, plan.width / plan.hop / 8)))
-    previous, parts, workspace = None, [], batch.Workspace()
+    out = batch.outputs(last + 1 - first, plan.orders.size)
+    previous, workspace = None, batch.shared_workspace()
     for j in range(first, last + 1, step):
         count = min(step, last + 1 - j)
         lo = max(0, int(np.searchsorted(a, j * plan.hop, side='right')) - 1)
         hi = int(np.searchsorted(a, (j + count - 1) * plan.hop + plan.width, side='left')) + 1
-        result = batch.windows(t[lo:hi], a[lo:hi], x[lo:hi], j, count, plan, previous,
-                               workspace)
-        previous = float(result['mean'][-1])
-        if j == first:
-            result = {k: v[1:] for k, v in result.items()}
-        parts.append(result)
+        batch.run(t[lo:hi], a[lo:hi], x[lo:hi], j, count, plan, previous, workspace,
+                  batch.part(out, j - first, count))
+        previous = (float(out[0][j - first + count - 1, 4]), out[4])
         if progress:
             progress(done + min(hi, t.size), total)
-    return parts
+    result = batch.arrays(out, first)  # the first window only gives its means
+    return {k: v[1:] for k, v in result.items() if k != 'last'}
 
 
 def track(time: np.ndarray, angle: np.ndarray, value: np.ndarray, orders: Iterable[float],

@@ -13,11 +13,11 @@ from kdf_analysis.orders import kernels
 from kdf_analysis.orders.kernels import (
     EXACT,
     JIT,
-    P_MAX,
     U_MAX,
+    edge_phasors,
+    edge_tones,
     phasors,
     scale_of,
-    series_terms,
     slot_sums,
     slots,
 )
@@ -48,117 +48,116 @@ def _edges(theta, x, s, e, a, b, slot_lo, slot_hi, sx, scale):
 
 
 @njit(**JIT)
-def _edge_lattice(theta0, omega, chains, out):
-    """out[ix] = exp(-i kappa_l theta0) over every chain's lattice."""
-    rho, q0, offsets = chains
-    zs = complex(math.cos(omega * theta0), -math.sin(omega * theta0))
-    for c in range(rho.size):
-        a = (rho[c] + q0[c] * omega) * theta0
-        v = complex(math.cos(a), -math.sin(a))
-        for ix in range(offsets[c], offsets[c + 1]):
-            out[ix] = v
-            v *= zs
-
-
-@njit(**JIT)
-def _tones(theta, z, start, offsets, win, edges, orders, nodes, tone):
-    """tone[:, j]: the unit tone exp(i k theta) of order j, linear between samples, at both
-    edges and its slope there (from exp(i kappa theta) at the edges' samples, on the
-    lattice)."""
-    (s, e), (ia, ib), (ks, lks) = win, edges, orders
-    for j in range(4):
-        n = (ia, ia + 1, ib - 1, ib)[j]
-        zn = complex(z[0, n], z[1, n])
-        for c in range(offsets.size - 1):
-            v = complex(start[c, 0, n], start[c, 1, n])
-            for ix in range(offsets[c], offsets[c + 1]):
-                nodes[j, ix] = v.conjugate()
-                v *= zn
-    ha, hb = theta[ia + 1] - theta[ia], theta[ib] - theta[ib - 1]
-    fs, fe = (s - theta[ia]) / ha, (e - theta[ib - 1]) / hb
-    for j in range(ks.size):
-        p0, p1, p2, p3 = nodes[0, lks[j]], nodes[1, lks[j]], nodes[2, lks[j]], nodes[3, lks[j]]
-        tone[0, j], tone[1, j] = p0 + (p1 - p0) * fs, p2 + (p3 - p2) * fe
-        tone[2, j], tone[3, j] = (p1 - p0) * (1.0 / ha), (p3 - p2) * (1.0 / hb)
-
-
-@njit(**JIT)
-def _gather(sums, slot_lo, slot_hi, sw, dsum, jsum, mu):
-    """A window's sums from its slots' (each rescaled to the window's scale; complex numbers
-    as pairs of floats); returns the largest sample spacing of its slots."""
-    sd, sj, mom, hmax, scale, steps, terms = sums
-    d, jumps = dsum.view(np.float64), jsum.view(np.float64)
+def _gather(sums, slot_lo, slot_hi, sw, dsum, jsum, tsum):
+    """A window's sums from its slots' (the signal's rescaled to the window's scale; complex
+    numbers as pairs of floats); returns the largest sample spacing of its slots."""
+    sd, sj, hmax, scale, state, tones = sums
+    d, jumps, unit = dsum.view(np.float64), jsum.view(np.float64), tsum.view(np.float64)
     d[:] = 0.0
     jumps[:] = 0.0
-    mu[:, :] = 0.0
+    unit[:] = 0.0
     hm = 0.0
     for sl in range(slot_lo, slot_hi):
+        if state[sl] == 0:
+            continue
         ratio, row = scale[sl] / sw, sd[sl].view(np.float64)
         for ix in range(d.size):
             d[ix] += row[ix] * ratio
-        if steps[sl]:
+        if state[sl] == 2:
             row = sj[sl].view(np.float64)
             for ix in range(jumps.size):
                 jumps[ix] += row[ix] * ratio
-        for p in range(terms[sl]):
-            moments = mom[sl, p]
-            for m in range(mu.shape[1]):
-                mu[p, m] += moments[m]
+        row = tones[sl].view(np.float64)
+        for ix in range(unit.size):
+            unit[ix] += row[ix]
         hm = max(hm, hmax[sl])
     return hm
 
 
 @njit(**JIT)
-def _transfer(ks, mu, m, terms, inverse, acc_r, acc_i):
-    """acc_j = sum_p (i k_j)^(p-1) mu_p / p! (window term m) for every order at once: Horner
-    in i k, the orders innermost."""
-    acc_r[:] = 0.0
-    acc_i[:] = 0.0
-    for p in range(terms, 0, -1):
-        c_r = mu[p - 1, 2 * abs(m)] * inverse[p]
-        c_i = (mu[p - 1, 2 * abs(m) + 1] if m >= 0 else -mu[p - 1, 2 * abs(m) + 1]) * inverse[p]
-        for j in range(ks.size):
-            r = c_r - ks[j] * acc_i[j]
-            acc_i[j] = c_i + ks[j] * acc_r[j]
-            acc_r[j] = r
+def _tone_line(theta, win, edges, lks, tones, tsum, hop, means):
+    """The line the window removes from each unit tone exp(i k theta) (its mean over the
+    window, as the signal's: the slots' trapezoid sums with the cut segments' at the edges;
+    the trend from the last window's mean, ``means`` on entry): ``lined`` = the tone less its
+    line at both edges and its slopes there (rows as ``tone``'s); ``means`` becomes this
+    window's."""
+    (s, e), (ia, ib), k, (tone, lined, _) = win, edges, lks.size, tones
+    ha, hb, width = theta[ia + 1] - theta[ia], theta[ib] - theta[ib - 1], e - s
+    half = 0.5 * width
+    if ib - 1 > ia:  # weights of the edge values and of the samples inside next to them
+        ca, da = 0.5 * (theta[ia + 1] - s), 0.5 * (ha - (theta[ia + 1] - s))
+        cb, db = 0.5 * (e - theta[ib - 1]), 0.5 * (hb - (e - theta[ib - 1]))
+    else:  # no sample inside: one segment's trapezoid
+        ca, da, cb, db = half, 0.0, half, 0.0
+    iw, ih, sums = 1.0 / width, 1.0 / hop, tsum[tsum.size - k:]
+    for j in range(k):
+        us, ue, u1, u2 = tone[0, j], tone[1, j], tone[4, j], tone[5, j]
+        mr = (sums[j].real + ca * us.real - da * u1.real + cb * ue.real - db * u2.real) * iw
+        mi = (-sums[j].imag + ca * us.imag - da * u1.imag + cb * ue.imag - db * u2.imag) * iw
+        tr, ti = (mr - means[j].real) * ih, (mi - means[j].imag) * ih
+        lined[0, j] = complex(us.real - mr + half * tr, us.imag - mi + half * ti)
+        lined[1, j] = complex(ue.real - mr - half * tr, ue.imag - mi - half * ti)
+        lined[2, j] = complex(tone[2, j].real - tr, tone[2, j].imag - ti)
+        lined[3, j] = complex(tone[3, j].real - tr, tone[3, j].imag - ti)
+        means[j] = complex(mr, mi)
 
 
 @njit(**JIT)
-def _combine(orders, shape, width, hm, line_edges, tone, phases, work, coef, gain):
-    """The corrected complex amplitude (in units of the window's scale) and the unit tone's
-    gain of every order: each window term m, weighted by phases[m + M - 1], integrated at
-    kappa = k - m Omega by parts; line_edges: the signal less its line at both edges and its
-    slopes there. NaN where k h > U_MAX."""
-    (ks, lks), (a, omega), (y0, y1, slope0, slope1) = orders, shape, line_edges
-    es, ee, dsum, jsum, mu, inverse, acc_r, acc_i, raw, g = work
-    shapes, fastest = a.size, 0.0
-    for j in range(ks.size):
-        if abs(ks[j]) * hm <= U_MAX:
-            fastest = max(fastest, abs(ks[j]) * hm)
-    terms = series_terms(fastest)
+def _products(x, e, p1, p2, p3, p4):
+    """The real products of x and e added up, from which x e = (p1 - p2, p3 + p4) and
+    conj(x) e = (p1 + p2, p3 - p4)."""
+    return (p1 + x.real * e.real, p2 + x.imag * e.imag, p3 + x.real * e.imag,
+            p4 + x.imag * e.real)
+
+
+@njit(**JIT)
+def _combine(orders, shape, hm, line_edges, tones, phases, work, coef, gains):
+    """The corrected complex amplitude (in units of the window's scale) and the gains of a
+    unit tone and of its conjugate (G, H) of every order: each window term m, weighted by
+    phases[m + M - 1], integrated at kappa = k - m Omega by parts; line_edges: the signal less
+    its line at both edges and its slopes there; tones: the tone at the edges
+    (``kernels.edge_tones``), the same less its line (``_tone_line``) and the phasors at the
+    edge samples. The tones' slope changes are their slots' segment sums and the cut
+    segments'. A tone Re(c exp(i k theta)) gives (G c + H conj(c)) / 2: solved for c. NaN
+    where k h > U_MAX."""
+    (ks, lks), (a, omega, width), (y0, y1, slope0, slope1) = orders, shape, line_edges
+    es, ee, dsum, jsum, tsum, raw, g, h = work
+    (tone, lined, nodes), (gain, image), shapes = tones, gains, a.size
+    terms, k = 2 * shapes - 1, ks.size
     raw[:] = 0.0
     g[:] = 0.0
+    h[:] = 0.0
     for m in range(1 - shapes, shapes):
-        _transfer(ks, mu, m, terms, inverse, acc_r, acc_i)
         weight = phases[m + shapes - 1]
-        for j in range(ks.size):
+        for j in range(k):
             ix, kappa = lks[j] - m, ks[j] - m * omega
             inner = 1.0 / kappa
             square = inner * inner
             edges = y1 * ee[ix] - y0 * es[ix] - jsum[ix]  # times i / kappa below
             value = (complex(-inner * edges.imag, inner * edges.real)
                      + square * (dsum[ix] + slope1 * ee[ix] - slope0 * es[ix]))
-            t = complex(ks[j] * acc_i[j], -ks[j] * acc_r[j])  # minus the series times i k
-            edges = tone[1, j] * ee[ix] - tone[0, j] * es[ix]
-            unit = (complex(-inner * edges.imag, inner * edges.real)
-                    + square * (t + tone[3, j] * ee[ix] - tone[2, j] * es[ix]))
             raw[j] += weight * value
-            g[j] += weight * unit
-    for j in range(ks.size):
+            # The unit tone's (X E) and its conjugate's (conj(X) E) from the same products:
+            # (X, E) over its edges (times i / kappa), the cut segments' and edges' slopes.
+            ie = complex(0.0, inner)
+            p1, p2, p3, p4 = _products(lined[1, j], ie * ee[ix], 0.0, 0.0, 0.0, 0.0)
+            p1, p2, p3, p4 = _products(lined[0, j], -ie * es[ix], p1, p2, p3, p4)
+            p1, p2, p3, p4 = _products(tone[2, j], square * nodes[0, ix].conjugate(), p1, p2, p3,
+                                       p4)  # at ia
+            p1, p2, p3, p4 = _products(tone[3, j], -square * nodes[2, ix].conjugate(), p1, p2,
+                                       p3, p4)  # at ib - 1
+            p1, p2, p3, p4 = _products(lined[3, j], square * ee[ix], p1, p2, p3, p4)
+            p1, p2, p3, p4 = _products(lined[2, j], -square * es[ix], p1, p2, p3, p4)
+            at = j * terms + m + shapes - 1
+            g[j] += weight * (complex(p1 - p2, p3 + p4) + square * tsum[at])
+            h[j] += weight * (complex(p1 + p2, p3 - p4) + square * tsum[at + k * terms])
+    for j in range(k):
         if abs(ks[j]) * hm <= U_MAX:  # beyond 0.4 of the sample rate: muted, not aliased
             # Real divisors: a complex one would raise on zero, and costs more.
-            gain[j] = g[j] * (1.0 / (a[0] * width))
-            coef[j] = raw[j] * g[j].conjugate() * (2.0 / (g[j].real ** 2 + g[j].imag ** 2))
+            gain[j], image[j] = g[j] * (1.0 / (a[0] * width)), h[j] * (1.0 / (a[0] * width))
+            det = g[j].real ** 2 + g[j].imag ** 2 - h[j].real ** 2 - h[j].imag ** 2
+            if det > 0.0:
+                coef[j] = (raw[j] * g[j].conjugate() - h[j] * raw[j].conjugate()) * (2.0 / det)
 
 
 @njit(**JIT)
@@ -239,36 +238,44 @@ def _time_at(theta, t, point, i):
 
 
 @njit(**JIT)
-def _estimate(stats, n, sw, coef, gain, out, w, coefficients):
-    """The estimates of window w in signal units: amplitude, phase, their uncertainties."""
-    squares, weights, weights2, _ = stats
+def _estimate(stats, n, sw, coef, gains, out, w, coefficients):
+    """The estimates of window w in signal units: amplitude, phase, their uncertainties (of
+    the solved amplitude, for noise that is circular at the order)."""
+    (gain, image), (squares, weights, weights2, _) = gains, stats
     spread = math.sqrt(2.0 * (squares / max(n, 1)) * weights2) / weights * sw
     for j in range(coef.size):  # |coef| is of order 1 (scaled): no need of hypot's care
         magnitude = math.sqrt(coef[j].real ** 2 + coef[j].imag ** 2)
-        amplitude, sd = magnitude * sw, spread / math.sqrt(gain[j].real ** 2 + gain[j].imag ** 2)
-        out[0, w, j], out[1, w, j] = amplitude, math.atan2(coef[j].imag, coef[j].real)
+        g2, h2 = gain[j].real ** 2 + gain[j].imag ** 2, image[j].real ** 2 + image[j].imag ** 2
+        amplitude, sd = magnitude * sw, spread * math.sqrt(g2 + h2) / (g2 - h2)
+        out[w, 0, j], out[w, 1, j] = amplitude, math.atan2(coef[j].imag, coef[j].real)
         # A phase is no better known than the whole circle: an absent order's is pi.
         ratio = sd / (1e-300 if amplitude < 1e-300 else amplitude)
-        out[2, w, j], out[3, w, j] = sd, math.pi if ratio > math.pi else ratio
+        out[w, 2, j], out[w, 3, j] = sd, math.pi if ratio > math.pi else ratio
         coefficients[w, j] = coef[j] * sw
 
 
 
 @njit(**JIT)
-def _window(data, phasor, sums, geometry, edge, trend, plan, work, out, w):
-    """The estimates of window w of the batch, whose scale, edges and mean are ``edge`` and
-    whose trend (per rad, in units of the scale) is ``trend``."""
+def _window(data, phasor, sums, geometry, edge, trend, plan, work, out, w, means):
+    """The estimates of window w of the batch, whose scale, edges and mean are ``edge``;
+    ``trend``: its trend (per rad, in units of the scale) and whether it is known (without a
+    window before, only the window's tones' means are wanted); ``means``: the last window's
+    tones' means, then this one's."""
     (theta, x), (z, start, base, grow) = data, phasor
-    ks, lks, chains, (chain_of, position, lengths), a, omega, width = plan
+    ks, lks, chains, (chain_of, position, lengths), a, omega, width, hop = plan
     s, e, ia, ib, lo, hi, slot_lo, slot_hi = geometry
-    rows, coefficients, gains, per_order = out
-    combine_work, nodes, tone, phases, coef, horner, buffers = work
-    es, ee, dsum, jsum, mu = combine_work[:5]
-    _edge_lattice(s, omega, chains, es)
-    _edge_lattice(e, omega, chains, ee)
+    rows, coefficients, gains, images, per_order = out
+    combine_work, tones, phases, coef, horner, buffers = work
+    es, ee, dsum, jsum, tsum = combine_work[:5]
     hm = max(theta[ia + 1] - theta[ia], theta[ib] - theta[ib - 1],
-             _gather(sums, slot_lo, slot_hi, edge[0], dsum, jsum, mu))
-    _tones(theta, z, start, chains[2], (s, e), (ia, ib), (ks, lks), nodes, tone)
+             _gather(sums, slot_lo, slot_hi, edge[0], dsum, jsum, tsum))
+    edge_tones(theta, z, start, chains[2], (s, e), (ia, ib), (ks, lks), tones[2], tones[0])
+    _tone_line(theta, (s, e), (ia, ib), lks, tones, tsum, hop, means)
+    trend, known = trend
+    if not known:
+        return
+    edge_phasors(s, omega, chains, es)
+    edge_phasors(e, omega, chains, ee)
     mean = edge[5]
     line = (edge[1] - mean + 0.5 * trend * width, edge[2] - mean - 0.5 * trend * width,
             edge[3] - trend, edge[4] - trend)
@@ -278,58 +285,58 @@ def _window(data, phasor, sums, geometry, edge, trend, plan, work, out, w):
         phases[a.size - 1 + m], phases[a.size - 1 - m] = b * v, b * v.conjugate()
         v *= zs
     coef[:] = np.nan
-    _combine((ks, lks), (a, omega), width, hm, line, tone, phases, combine_work, coef, gains[w])
+    gain = (gains[w], images[w])
+    _combine((ks, lks), (a, omega, width), hm, line, tones, phases, combine_work, coef, gain)
     horner[:, :] = 0.0  # the fit leaves out what is not finite (muted orders)
     for j in range(ks.size):
         if math.isfinite(coef[j].real) and math.isfinite(coef[j].imag):
             horner[chain_of[j], position[j]] = coef[j]
     stats = _residual(theta, x, (z, base, grow), (lo, hi), (s, e), edge, (mean, trend),
                       (horner, lengths), (a, omega), buffers)
-    _estimate(stats, hi - lo, edge[0], coef, gains[w], per_order, w, coefficients)
+    _estimate(stats, hi - lo, edge[0], coef, gain, per_order, w, coefficients)
     level = stats[3] / width
-    rows[5, w] = math.sqrt(0.0 if level < 0.0 else level) * edge[0]
+    rows[w, 5] = math.sqrt(0.0 if level < 0.0 else level) * edge[0]
 
 
 @njit(**JIT)
 def _work(plan, buffers):
     """Scratch arrays of ``_window`` (``buffers``: five rows of at least a window's samples)."""
-    ks, _, chains, (_, _, lengths), a, _, _ = plan
+    ks, _, chains, (_, _, lengths), a, _, _, _ = plan
     lattice, k = chains[2][-1], ks.size
-    inverse = np.ones(P_MAX + 1)
-    for p in range(1, P_MAX + 1):
-        inverse[p] = inverse[p - 1] / p
     combine_work = (np.empty(lattice, np.complex128), np.empty(lattice, np.complex128),
                     np.empty(lattice, np.complex128), np.empty(lattice, np.complex128),
-                    np.empty((P_MAX, 2 * a.size)), inverse, np.empty(k),
-                    np.empty(k), np.empty(k, np.complex128), np.empty(k, np.complex128))
-    return (combine_work, np.empty((4, lattice), np.complex128), np.empty((4, k), np.complex128),
-            np.empty(2 * a.size - 1, np.complex128), np.empty(k, np.complex128),
+                    np.empty(k * (4 * a.size - 1), np.complex128), np.empty(k, np.complex128),
+                    np.empty(k, np.complex128), np.empty(k, np.complex128))
+    tones = (np.empty((6, k), np.complex128), np.empty((4, k), np.complex128),
+             np.empty((4, lattice), np.complex128))
+    return (combine_work, tones, np.empty(2 * a.size - 1, np.complex128),
+            np.empty(k, np.complex128),
             np.zeros((lengths.size, max(lengths.max(), 1)), np.complex128),
             (buffers[0], buffers[1], buffers[2], buffers[3], buffers[4]))
 
 
 @njit(cache=True, **EXACT)
 def track_windows(t: np.ndarray, theta: np.ndarray, x: np.ndarray, first: int, count: int,
-                  previous: float, has_previous: bool, plan: tuple, space: tuple,
-                  out: tuple) -> None:
+                  previous: float, previous_tones: np.ndarray, has_previous: bool, plan: tuple,
+                  space: tuple, out: tuple) -> None:
     """Estimates of the windows ``first`` .. ``first + count - 1`` of the hop grid (window j
     spans [j hop, j hop + width]) from samples that cover them, the trend of the first from
-    the mean ``previous`` of the window before (if ``has_previous``; else the first only gives
-    its mean). ``plan``: ``batch.Plan.kernel``; ``space``: ``batch.Workspace`` arrays. Fills
-    ``out`` (NaN where there is no estimate): rows (time, angle, speed, duration, mean,
-    overall level) by window; complex amplitudes and gains, and (amplitude, phase, their
-    uncertainties) by window and order."""
-    ks, _, chains, fit, a, omega, width, hop = plan
+    the mean ``previous`` of the window before and its unit tones' means ``previous_tones``
+    (if ``has_previous``; else the first only gives its means). ``plan``:
+    ``batch.Plan.kernel``; ``space``: ``batch.Workspace`` arrays; ``out``: ``batch.outputs``
+    (the tones' means: ``previous_tones`` may be the same array)."""
+    ks, _, chains, fit, a, omega, width, hop, pairs = plan
     edges, left, right, lo, hi = slots(theta, first, count, hop, width)
     phasor, sums, scratch, buffers = space
     phasors(theta, omega, chains, fit[:2], phasor)
-    slot_sums(theta, x, lo, hi, phasor[0], phasor[1], chains[2], np.max(np.abs(ks)), sums,
-              scratch)
-    sd, sj, mom, per_slot, flags = sums
-    window_sums = (sd, sj, mom, per_slot[1], per_slot[2], flags[0], flags[1])
-    rows = out[0]
-    window_plan = (ks, plan[1], chains, fit[2:], a, omega, width)
+    slot_sums(theta, x, lo, hi, phasor[0], phasor[1], chains[2], pairs, sums, scratch)
+    sd, sj, per_slot, state, tones = sums
+    window_sums = (sd, sj, per_slot[1], per_slot[2], state, tones)
+    rows, means = out[0], out[4]
+    means[:] = previous_tones
+    window_plan = (ks, plan[1], chains, fit[2:], a, omega, width, hop)
     work = _work(window_plan, buffers)
+    window_out = (rows, out[1], out[2], out[3], out[5])
     before, known, p, q = previous, has_previous, 0, 0
     for w in range(count):
         s = (first + w) * hop
@@ -346,18 +353,18 @@ def track_windows(t: np.ndarray, theta: np.ndarray, x: np.ndarray, first: int, c
         start, end = _time_at(theta, t, s, left[p]), _time_at(theta, t, e, left[q])
         mid = _time_at(theta, t, middle, i)
         duration, a, b = end - start, mid - start, end - mid
-        rows[0, w], rows[1, w] = mid, middle
+        rows[w, 0], rows[w, 1] = mid, middle
         # The speed at the window's middle, where the estimate stands: the slope there of the
         # parabola through the angle at the start, middle and end (exact at a constant
         # acceleration; the mean speed, width / duration, lags it: by 0.6 % over 12 revolutions
         # of a 600 rpm/s run-up).
-        rows[2, w] = (0.5 * width * (a * a + b * b) / (a * b * duration) if a > 0.0 and b > 0.0
+        rows[w, 2] = (0.5 * width * (a * a + b * b) / (a * b * duration) if a > 0.0 and b > 0.0
                       else np.nan)
-        rows[3, w], rows[4, w] = duration, mean
-        if known:
-            geometry = (s, e, ia, ib, left[p], right[q], 2 * p + 1, 2 * q)
-            _window((theta, x), phasor, window_sums, geometry, edge,
-                    (mean - before) / hop / edge[0], window_plan, work, out, w)
+        rows[w, 3], rows[w, 4] = duration, mean
+        geometry = (s, e, ia, ib, left[p], right[q], 2 * p + 1, 2 * q)
+        trend = (mean - before) / hop / edge[0]
+        _window((theta, x), phasor, window_sums, geometry, edge, (trend, known), window_plan,
+                work, window_out, w, means)
         before, known = mean, True
 
 
