@@ -191,7 +191,7 @@ def test_a_node_killed_and_restarted_the_others_keep_running(name, ros_context, 
                               and commands[-1].mode == ActuatorCommand.MODE_FIXED, timeout=90), \
                 (f'{len(commands) - before} commands since the restart, the last '
                  f'{commands[-1] if commands else None}; samples at '
-                 f'{stamp(states[-1]) * 1e-9:.3f} s, the last before it {last_sample * 1e-9:.3f} s')
+                 f'{stamp(states[-1]) * 1e-9:.3f} s, before {last_sample * 1e-9:.3f} s')
             assert sum(stamp(c, 'input_stamp') > last_sample for c in commands) > 500
             # It took over from where the actuators stood: no dip of the eccentricity (from
             # e = 0 it would take 0.25 s at the rate limit to come back).
