@@ -90,15 +90,11 @@ def read_signal(bag: Bag, topic: str, joint: str, field: str, angle_joint: str |
     (JointState): the same (time, angle, value) arrays either way. InputError naming
     ``--topic`` and both types for a topic of neither."""
     with reading(bag) as reader:
-        types = [c.msgtype for c in reader.connections if c.topic == topic]
-    if SAMPLE_BLOCK in types:
-        return read_block_signal(bag, topic, joint, field, angle_joint, progress,
-                                 angle_from_speed)
-    if types and JOINT_STATE not in types:
-        raise InputError('--topic', f'{shown(topic, quote=False)} holds '
-                                    f'{shown(types[0], quote=False)}, not {JOINT_STATE} or '
-                                    f'{SAMPLE_BLOCK}')
-    return read_joint_signal(bag, topic, joint, field, angle_joint, progress, angle_from_speed)
+        connections = typed_connections(reader, topic, (JOINT_STATE, SAMPLE_BLOCK),
+                                        shown(str(bag), 200, quote=False))
+    blocks = any(c.msgtype == SAMPLE_BLOCK for c in connections)
+    read = read_block_signal if blocks else read_joint_signal
+    return read(bag, topic, joint, field, angle_joint, progress, angle_from_speed)
 
 
 def read_block_signal(bag: Bag, topic: str, joint: str, field: str,

@@ -103,19 +103,22 @@ def _joint_connections(reader, bag, topic):
     return typed_connections(reader, topic, JOINT_STATE, _name(bag))
 
 
-def typed_connections(reader: 'AnyReader', topic: str, msgtype: str, where: str) -> list:
-    """The connections of ``topic`` with messages of ``msgtype``; InputError naming --topic
-    (and the topics ``where``, a bag's name, has) if there are none."""
+def typed_connections(reader: 'AnyReader', topic: str, msgtype: str | tuple[str, ...],
+                      where: str) -> list:
+    """The connections of ``topic`` with messages of ``msgtype`` (or of any of several);
+    InputError naming --topic (and the topics ``where``, a bag's name, has) if there are
+    none."""
+    msgtypes = (msgtype,) if isinstance(msgtype, str) else msgtype
     on_topic = [c for c in reader.connections if c.topic == topic]
     name = shown(topic, quote=False)
     if not on_topic:
         topics = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
         raise InputError('--topic', f'{name} is not in {where} (topics: '
                                     f'{shown(topics, 200, quote=False)})')
-    connections = [c for c in on_topic if c.msgtype == msgtype]
+    connections = [c for c in on_topic if c.msgtype in msgtypes]
     if not connections:
         raise InputError('--topic', f'{name} holds {shown(on_topic[0].msgtype, quote=False)}'
-                                    f', not {msgtype}')
+                                    f', not {" or ".join(msgtypes)}')
     return connections
 
 
